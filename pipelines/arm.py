@@ -270,17 +270,9 @@ HILL_DEFAULTS = {"phi": 0.9, "E_E": 0.05,
                                  {"name": "type_IIa", "library": "type_IIa", "fraction": 0.536}]}
 
 
-# The 3-D biceps' connective matrix (hill_muscle; (1 - phi) x neo-Hookean). With the 1-D
-# truss's E_E = 0.05 MPa the matrix the hexes see is (1 - phi) E_E = 5 kPa (shear modulus
-# 1.7 kPa), ~100x below the fibre stress: the fibre stress of a curved, tapering muscle must be
-# balanced in part by matrix shear, and at activation 0.002 (t = 4 ms of the ramp) the biceps
-# already strained by several % and moved 3-5 mm per 4 ms increment, until elements collapsed
-# (det F 0.4-0.54) and Newton cut back to its minimum step. The defaults below give the matrix
-# (1 - phi) E_E = 0.45 MPa, the passive along-fibre tensile modulus of whole muscle measured by
-# Morrow et al. 2010 (J Mech Behav Biomed Mater 3:124-129, 447 kPa), and nu = 0.495 (bulk
-# modulus (1 - phi) E_E / (3 (1 - 2 nu)) = 15 MPa, 50x the maximum fibre stress sigma0 = 0.3
-# MPa: nearly incompressible, as muscle is; the hexes are F-bar, so this does not lock).
-HEX_MATRIX_DEFAULTS = {"E_E": 4.5, "nu": 0.495}
+# The 3-D biceps' connective matrix (hill_muscle, solver/materials/muscle_matrix.py): shear
+# and volume only; along the fibres the hexes carry the 1-D law with the truss's E_E.
+HEX_MATRIX_DEFAULTS = {"shear_modulus": 0.015, "bulk_modulus": 15.0}
 
 
 def hill_parameters(overrides: dict, hex3d: bool) -> dict:

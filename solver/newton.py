@@ -118,11 +118,8 @@ def newton_increment(assemble: Callable, solve_linear: Callable, u_prev: np.ndar
     ``free`` (f,) and ``constrained`` (c,) dof ids; ``target`` (c,) the prescribed values at
     t + Δt; ``f_ext`` (3n,) N at t + Δt; ``states`` the committed states at t (not modified).
     """
-    u = u_prev.copy()  # (3n,)
-    K, f_int, trial, det = assemble(u, states, dt)
-    step_c = target - u[constrained]  # (c,)
-    r = (f_ext - f_int)[free] - K[free][:, constrained] @ step_c  # (f,) predictor residual
-    u[constrained] = target
+    u, K, f_int, trial, det, r = start(assemble, u_prev, free, constrained, target, f_ext,
+                                       states, dt)
     r0 = float(np.linalg.norm(r))
     history = [(r0, np.nan)]
     e0 = None
@@ -165,6 +162,32 @@ def newton_increment(assemble: Callable, solve_linear: Callable, u_prev: np.ndar
     return Increment(False, u, f_int, trial, options.max_iterations, history,
                      f"no convergence in {options.max_iterations} iterations",
                      worst_element(det))
+
+
+def start(assemble: Callable, u_prev: np.ndarray, free: np.ndarray, constrained: np.ndarray,
+          target: np.ndarray, f_ext: np.ndarray, states: list, dt: float) -> tuple:
+    """The first iterate of an increment: ``(u (3n,), K, f_int, trial, det_f_min, r (f,))``.
+
+    The jump start (the constrained dofs at ``target``, the free ones at u_n) when it inverts
+    no element and every material accepts it: its residual is exact, so a prescribed *rigid*
+    motion (the rotated forearm) leaves the links and tendons it moves unstrained in the
+    residual. Otherwise the consistent predictor, whose right-hand side R_f(u_n) − K_fc Δu_c
+    carries the prescribed increment into the free dofs through the tangent at u_n.
+    """
+    u = u_prev.copy()  # (3n,)
+    u[constrained] = target
+    try:
+        K, f_int, trial, det = assemble(u, states, dt)
+        if not any(len(d) and d.min() <= 0 for d in det):
+            return u, K, f_int, trial, det, (f_ext - f_int)[free]
+    except EVALUATION_ERRORS:
+        pass
+    u = u_prev.copy()  # (3n,)
+    K, f_int, trial, det = assemble(u, states, dt)
+    step_c = target - u[constrained]  # (c,)
+    r = (f_ext - f_int)[free] - K[free][:, constrained] @ step_c  # (f,) predictor residual
+    u[constrained] = target
+    return u, K, f_int, trial, det, r
 
 
 def line_search(assemble: Callable, u: np.ndarray, du: np.ndarray, r: np.ndarray,

@@ -5,7 +5,8 @@ The deck refers to the mesh file (``mesh.vtu``) beside it and holds:
 
 - ``materials``: per bone ``neo_hookean`` (E = 17 GPa, nu = 0.3: cortical bone, Reilly &
   Burstein 1975); per muscle ``hill_muscle`` (hexes) or ``hill_truss`` (line muscles) with
-  ``phi`` 0.8, ``E_E`` 0.05 MPa, ``nu`` 0.45 and one entry per ``Mesh.fibre_types`` (the
+  ``phi`` 0.8, ``E_E`` 0.05 MPa (hexes also ``shear_modulus`` 0.015 MPa and ``bulk_modulus``
+  15 MPa, as the arm model) and one entry per ``Mesh.fibre_types`` (the
   solver's built-in ``library`` type of that name, else ``generic``; the per-element fractions
   come from the mesh, the listed ``fraction`` is the muscle's mean); per tendon truss set
   ``tendon_linear`` with E = ``truss_data["modulus"]``;
@@ -34,6 +35,7 @@ from myomesh.mesh import Mesh
 
 BONE = {"type": "neo_hookean", "E": 17000.0, "nu": 0.3}
 MUSCLE = {"phi": 0.8, "E_E": 0.05}
+MUSCLE_MATRIX = {"shear_modulus": 0.015, "bulk_modulus": 15.0}   # pipelines/arm.py
 LIBRARY = ("type_I", "type_IIa", "type_IIx", "generic")
 ACTIVATION = [[0.0, 0.0], [0.2, 1.0], [1.0, 1.0]]
 STEP = {"name": "isometric", "t_end": 1.0, "dt": 0.05}
@@ -64,7 +66,7 @@ def build_deck(mesh: Mesh, roles: dict[str, str], mesh_file: str = "mesh.vtu") -
                 raise MeshingError(f"bone {name!r} has no node set to fix in the deck")
             bcs.append({"type": "fixed", "node_set": name})
         elif role == "muscle":
-            materials[name] = {"type": "hill_muscle", **MUSCLE, "nu": 0.45,
+            materials[name] = {"type": "hill_muscle", **MUSCLE, **MUSCLE_MATRIX,
                                "fibre_types": _fibre_types(mesh, mesh.hex_sets[name])}
             blocks.append({"name": name, "material": name, "hex_set": name,
                            "formulation": "fbar", "activation": "activation"})

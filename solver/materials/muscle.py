@@ -1,30 +1,39 @@
 """Muscle materials on the extended multi-fibre Hill law: a 3-D solid and a 1-D truss.
 
 Both call :func:`solver.materials.hill.hill_update` (eqs. 4-8, 12) for the fibre stress and its
-consistent tangent; the 1-D truss adds the connective tissue as eq. (10) in 1-D
-(:func:`~solver.materials.hill.total_fibre_stress`), exactly as ``myomesh fiber`` does.
+consistent tangent, and add the connective tissue as eq. (10) in 1-D, as ``myomesh fiber``
+does.
 
 Stretch convention (NOTES.md, "Large deformation"). The mesh is built in the imaged posture; the
-fibre stretch relative to the reference (imaged) configuration is ``lam_f = sqrt(a0.C.a0)`` and
-the Hill law is evaluated at ``lam_p = prestretch * lam_f`` (``prestretch``: fibre stretch of
-the imaged posture relative to optimal length; default 1). The Hill stresses are nominal, and
-taken per *reference* cross-section, so that the fibre force is ``P_f A_ref`` and the power
-per reference volume is ``P_f d(lam_f)``.
+fibre stretch relative to the reference (imaged) configuration is ``lam_f = sqrt(a0.C.a0)``
+(``l / L`` for a truss). The sarcomeres see ``lam_p = prestretch * lam_f`` (``prestretch``:
+fibre stretch of the imaged posture relative to optimal length; default 1): the Hill law and
+Gordon's curve are evaluated at ``lam_p``. The connective tissue (eq. 9) is stress-free in the
+imaged posture, as every image-based model takes its reference: its stretch is ``lam_f``. (With
+``prestretch = 1``, as in ``myomesh fiber``, the two stretches coincide.) The Hill stresses are
+nominal, per *reference* cross-section, so that the fibre force is ``P A_ref`` and the power
+per reference volume is ``P d(lam_f)``. Along the fibres both materials carry eq. (10) in 1-D
+(:func:`~solver.materials.hill.total_fibre_stress`), with its tangent eq. (14)::
+
+    P = (1 - phi) E_E (lam_f - 1) + phi P_f(lam_p),     P_f = sum_i phi^i sigma_s^i
+    dP/dlam_f = (1 - phi) E_E + phi prestretch dP_f/dlam_p
+
+with ``dP_f/dlam_p`` the consistent Hill tangent of eqs. (12)-(13).
+
+1-D ``hill_truss``: the nominal axial stress is ``P``, its tangent ``dP/dlam_f``.
 
 3-D ``hill_muscle`` (eqs. 10, 13, 14 in a total-Lagrangian setting)::
 
-    S = (1 - phi) S_m(C) + phi (P_f / lam_f) a0 (x) a0,     P_f = sum_i phi^i sigma_s^i
-    D = (1 - phi) D_m + phi (1/lam_f) d(P_f/lam_f)/d(lam_f) a0 (x) a0 (x) a0 (x) a0
-      = (1 - phi) D_m + phi (prestretch dP_f/dlam_p / lam_f^2 - P_f / lam_f^3) a0(x)a0(x)a0(x)a0
+    S = S_m(C; a0) + (P / lam_f) a0 (x) a0
+    D = D_m + (dP/dlam_f / lam_f^2 - P / lam_f^3) a0 (x) a0 (x) a0 (x) a0
 
-with ``dP_f/dlam_p`` the consistent Hill tangent of eqs. (12)-(13), and the connective matrix
-``S_m, D_m`` compressible neo-Hookean (:mod:`solver.materials.elastic`) with Young's modulus
-``E_E`` and Poisson's ratio ``nu``: isotropic, so the transverse moduli equal ``E_E`` at small
-strain as the paper's orthotropic tangent prescribes, and well-behaved at large strain (SVK
-softens in compression). With ``prestretch = 1`` this is NOTES.md's ``S = (P_f/lam_p) a0(x)a0``.
-
-1-D ``hill_truss``: ``P = (1 - phi) E_E (lam_p - 1) + phi P_f(lam_p)`` (eq. 10),
-``dP/dlam = prestretch ((1 - phi) E_E + phi dP_f/dlam_p)`` (eq. 14), with ``lam = l / L``.
+so along the fibres the solid carries exactly the 1-D law of ``hill_truss`` (a uniaxial test
+with free lateral faces reproduces it). ``S_m, D_m`` is the connective matrix of
+:mod:`solver.materials.muscle_matrix`: shear modulus ``shear_modulus`` across and along the
+fibres and bulk modulus ``bulk_modulus``, with no stiffness against a uniform fibre stretch.
+The paper gives the transverse directions the modulus E_E; a continuum at large strain needs a
+shear and a bulk modulus instead, and a matrix that is isotropic in fibre compression takes the
+active force away from a shortening muscle (docs/validation.md).
 
 State per point: ``sigma_s`` (P, M) series stress per fibre type (MPa) and ``lam_p`` (P,) the
 fibre stretch, both at the start of the step; ``evaluate`` returns their trial values.
@@ -42,7 +51,7 @@ from myomesh.configio import Section
 from myomesh.errors import ConfigError, SolverError
 from solver.fiber_history import read_fibre_type as read_fibre_type_entry, read_gordon
 from solver.materials.base import ErrorFactory, Material, Param, PointContext, register
-from solver.materials.elastic import neo_hookean_points
+from solver.materials.muscle_matrix import matrix_response
 from solver.materials.hill import (DEFAULT_GORDON, HillMuscle, hill_update, total_fibre_stress,
                                    total_fibre_tangent)
 
@@ -146,21 +155,22 @@ def fibre_stretch(F: np.ndarray, a0: np.ndarray) -> np.ndarray:
 
 @register
 class HillMuscleSolid(HillMaterial):
-    """3-D Hill muscle: (1 - phi) neo-Hookean matrix + phi fibre stress along a0."""
+    """3-D Hill muscle: the 1-D law along a0 plus a shear-and-volume connective matrix."""
 
     name = "hill_muscle"
     kind = "solid"
     needs_fibre = True
     params = HILL_PARAMS + (
-        Param("nu", "1", "Poisson's ratio of the connective matrix", default=0.45,
-              minimum=-0.999999, maximum=0.4999999),
+        Param("shear_modulus", "MPa", "shear modulus of the connective matrix, across and "
+              "along the fibres", positive=True),
+        Param("bulk_modulus", "MPa", "bulk modulus of the muscle (nearly incompressible: "
+              "many times the fibre stress)", positive=True),
     )
 
     def __init__(self, **values: Any):
         super().__init__(**values)
-        E, nu = values["E_E"], values["nu"]
-        self.lam = E * nu / ((1.0 + nu) * (1.0 - 2.0 * nu))
-        self.mu = E / (2.0 * (1.0 + nu))
+        self.mu = values["shear_modulus"]
+        self.bulk = values["bulk_modulus"]
 
     def _fibre(self, ctx: PointContext) -> np.ndarray:
         if ctx.fibre is None:
@@ -168,24 +178,18 @@ class HillMuscleSolid(HillMaterial):
                               "(mesh cell data 'fibre')")
         return ctx.fibre
 
-    def _matrix(self, F: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        F = np.ascontiguousarray(F, dtype=np.float64)                      # (P,3,3)
-        S = np.empty_like(F)                                               # (P,3,3)
-        D = np.empty((len(F), 3, 3, 3, 3))                                 # (P,3,3,3,3)
-        neo_hookean_points(F, self.lam, self.mu, S, D)
-        return (1.0 - self.phi) * S, (1.0 - self.phi) * D
-
     def evaluate(self, F: np.ndarray, state: dict, ctx: PointContext):
         """S (P,3,3), D (P,3,3,3,3) MPa and the trial state, for F (P,3,3)."""
         a0 = self._fibre(ctx)                                              # (P,3)
         lam_f = fibre_stretch(F, a0)                                       # (P,)
-        up, new_state = self.update(self.prestretch * lam_f, state, ctx)
-        S, D = self._matrix(F)                                             # (P,3,3), (P,3,3,3,3)
+        lam_p = self.prestretch * lam_f                                    # (P,)
+        up, new_state = self.update(lam_p, state, ctx)
+        S, D = matrix_response(F, a0, self.mu, self.bulk)                  # (P,3,3), (P,3,3,3,3)
         aa = np.einsum("pI,pJ->pIJ", a0, a0)                               # (P,3,3)
-        P_f = up.stress_active                                             # (P,)
-        S += self.phi * (P_f / lam_f)[:, None, None] * aa
-        d_ff = self.phi * (self.prestretch * up.dstress_active_dlam / lam_f**2
-                           - P_f / lam_f**3)                               # (P,)
+        P = total_fibre_stress(self.muscle, lam_f, up.stress_active)[0]    # (P,)
+        dP = total_fibre_tangent(self.muscle, self.prestretch * up.dstress_active_dlam)  # (P,)
+        S += (P / lam_f)[:, None, None] * aa
+        d_ff = dP / lam_f**2 - P / lam_f**3                                # (P,)
         D += d_ff[:, None, None, None, None] * np.einsum("pIJ,pKL->pIJKL", aa, aa)
         return S, D, new_state
 
@@ -193,9 +197,9 @@ class HillMuscleSolid(HillMaterial):
         """S (P,3,3) at the converged state (no Hill update)."""
         a0 = self._fibre(ctx)                                              # (P,3)
         lam_f = fibre_stretch(F, a0)                                       # (P,)
-        S, _ = self._matrix(F)                                             # (P,3,3)
-        active = self.phi * self.series_sum(state, ctx)                    # (P,)
-        return S + (active / lam_f)[:, None, None] * np.einsum("pI,pJ->pIJ", a0, a0)
+        S, _ = matrix_response(F, a0, self.mu, self.bulk)                  # (P,3,3)
+        P = total_fibre_stress(self.muscle, lam_f, self.series_sum(state, ctx))[0]  # (P,)
+        return S + (P / lam_f)[:, None, None] * np.einsum("pI,pJ->pIJ", a0, a0)
 
     def point_outputs(self, F: np.ndarray, state: dict, ctx: PointContext) -> dict:
         return self.active_outputs(state, ctx)
@@ -212,14 +216,14 @@ class HillTruss(HillMaterial):
         """Nominal stress (P,) MPa, dP/dlam (P,) MPa and the trial state, for lam = l/L (P,)."""
         lam_p = self.prestretch * np.asarray(lam, dtype=np.float64)       # (P,)
         up, new_state = self.update(lam_p, state, ctx)
-        total, _ = total_fibre_stress(self.muscle, lam_p, up.stress_active)
-        return total, self.prestretch * total_fibre_tangent(self.muscle, up.dstress_active_dlam), \
+        total, _ = total_fibre_stress(self.muscle, lam, up.stress_active)
+        return total, total_fibre_tangent(self.muscle, self.prestretch * up.dstress_active_dlam), \
             new_state
 
     def stress(self, lam: np.ndarray, state: dict, ctx: PointContext) -> np.ndarray:
         """Nominal stress (P,) at the converged state (no Hill update)."""
-        lam_p = self.prestretch * np.asarray(lam, dtype=np.float64)       # (P,)
-        return total_fibre_stress(self.muscle, lam_p, self.series_sum(state, ctx))[0]
+        return total_fibre_stress(self.muscle, np.asarray(lam, dtype=np.float64),
+                                  self.series_sum(state, ctx))[0]
 
     def point_outputs(self, lam: np.ndarray, state: dict, ctx: PointContext) -> dict:
         return self.active_outputs(state, ctx)

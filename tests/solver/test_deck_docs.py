@@ -42,13 +42,13 @@ def test_cube_example(tmp_path):
 
 def test_muscle_example(tmp_path):
     """Isometric steady state at full activation: the series element carries σ0 g(λ) α with
-    g(1.05) = 1; the matrix (1 − φ) × neo-Hookean(E_E, ν) carries the lateral equilibrium alone
-    (the fibre stress is along x), so its part is the neo-Hookean closed form. Relaxation to the
-    plateau is fast (ms) against the 0.5 s hold: 1e-6 relative."""
+    g(1.05) = 1. Along the fibre the solid carries the 1-D law, φ σ0 + (1 − φ) E_E (λ − 1) per
+    reference area; the lateral faces are free, so the matrix (shear and volume only) holds no
+    stress at this uniaxial state (J = 1, equal lateral contraction). Relaxation to the plateau
+    is fast (ms) against the 0.5 s hold: 1e-6 relative."""
     rows = _run(tmp_path, "muscle")
-    phi, sigma0, area = 0.8, 0.3, 100.0
-    expected = phi * sigma0 * area + (1 - phi) * neo_hookean_uniaxial_force(0.02, 0.45, 1.05,
-                                                                             area)
+    phi, sigma0, e_e, area = 0.8, 0.3, 0.02, 100.0
+    expected = area * (phi * sigma0 + (1 - phi) * e_e * 0.05)
     assert float(rows[-1]["time"]) == 1.0
     assert float(rows[-1]["x1:Fx"]) == pytest.approx(expected, rel=1e-6)
-    assert float(rows[-1]["x1:Fx"]) == pytest.approx(24.0191, abs=5e-5)   # the number in the doc
+    assert float(rows[-1]["x1:Fx"]) == pytest.approx(24.02, abs=5e-5)   # the number in the doc

@@ -11,13 +11,15 @@ from myomesh.errors import ConfigError, SolverError
 from solver.elements.hex8 import Hex8Block
 from solver.materials.base import PointContext, make_material
 from solver.materials.hill import hill_update
+from solver.materials.muscle_matrix import matrix_response
 
 FIBRE_TYPES = [{"name": "slow", "library": "type_I", "fraction": 0.6},
                {"name": "fast", "library": "type_IIx", "fraction": 0.4}]
 
 
 def muscle(**extra):
-    values = {"phi": 0.8, "E_E": 0.02, "nu": 0.45, "fibre_types": FIBRE_TYPES} | extra
+    values = {"phi": 0.8, "E_E": 0.02, "shear_modulus": 0.007, "bulk_modulus": 0.07,
+              "fibre_types": FIBRE_TYPES} | extra
     return make_material("hill_muscle", values, lambda m: ConfigError(m, where="materials.m"))
 
 
@@ -82,22 +84,24 @@ def test_material_tangent_matches_finite_differences_with_activation():
 
 
 def test_fibre_stress_convention_uniaxial_along_fibre():
-    # F = diag(l, t, t) with a0 = e1: S_11 = (1 - phi) S_m,11 + phi P_f / l and the active
-    # nominal stress P_11 - (1 - phi) P_m,11 = phi P_f, P_f = sum_i phi^i sigma_s^i from
-    # hill_update at lam_p = prestretch * l (independent call of the 1-D law).
+    # F = diag(l, t, t) with a0 = e1: S = S_m + (P / l) e1 (x) e1 with P the 1-D law
+    # (1 - phi) E_E (l - 1) + phi P_f (connective tissue stress-free in the imaged posture),
+    # P_f = sum_i phi^i sigma_s^i from hill_update at lam_p = prestretch * l (independent call
+    # of the 1-D law), and S_m the matrix alone.
     pre = 1.1
     mat = muscle(prestretch=pre)
-    passive = muscle(prestretch=pre, phi=0.8)
     l, t = 1.07, 0.96
     F = np.diag([l, t, t])[None]
+    a0 = np.array([[1.0, 0.0, 0.0]])
     state = mat.initial_state(1, 2)
-    ctx = PointContext(0.02, np.array([1.0]), fibre=np.array([[1.0, 0.0, 0.0]]))
+    ctx = PointContext(0.02, np.array([1.0]), fibre=a0)
     S, _, new = mat.evaluate(F, state, ctx)
     up = hill_update(mat.muscle, np.array([pre]), np.array([pre * l]), 0.02, np.array([1.0]),
                      np.zeros((1, 2)), np.array([[0.6, 0.4]]))
-    S_m = passive._matrix(F)[0]                                            # (1 - phi) S_m
+    S_m = matrix_response(F, a0, mat.mu, mat.bulk)[0]                      # (1,3,3)
+    law = (1 - 0.8) * 0.02 * (l - 1) + 0.8 * up.stress_active[0]
     assert np.allclose(new["lam_p"], pre * l) and np.allclose(new["sigma_s"], up.sigma_s)
-    assert l * (S[0, 0, 0] - S_m[0, 0, 0]) == pytest.approx(0.8 * up.stress_active[0], rel=1e-12)
+    assert l * (S[0, 0, 0] - S_m[0, 0, 0]) == pytest.approx(law, rel=1e-12)
     assert np.allclose(S[0, 1:, 1:], S_m[0, 1:, 1:], atol=1e-15)
     # results see the same stress from the converged state
     assert np.allclose(mat.stress(F, new, ctx), S, atol=1e-14)

@@ -24,7 +24,8 @@ materials:
     type: hill_muscle
     phi: 0.8
     E_E: 0.02
-    nu: 0.45
+    shear_modulus: 0.007
+    bulk_modulus: 0.07
     fibre_types:
       - {name: slow, fraction: 0.6, library: type_I}
       - {name: fast, fraction: 0.4, library: type_IIx}
