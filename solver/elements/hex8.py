@@ -88,32 +88,17 @@ def _gather(u, cells, e, ue):
 
 
 @njit(cache=True, fastmath=False)
-def _point_kinematics(G, w, ue, fbar, Fq, gq, Jq, gbar):
-    """All 8 Gauss points of one element from its precomputed reference gradients ``G``
-    (8,8,3) q a J and weights ``w`` (8,) mm^3: ``Fq`` (8,3,3), ``Jq`` (8,) det F; for F-bar also
-    ``gq`` (8,8,3) spatial gradients and ``gbar`` (8,3) = d ln Jbar / du. Returns ``Jbar`` (1.0
-    for standard)."""
-    Fi = np.empty((3, 3))                                                  # (3,3) J j
+def _point_kinematics(G, w, ue, fbar, Fq, Jq):
+    """``Fq`` (8,3,3) q i J and ``Jq`` (8,) det F at the 8 Gauss points of one element from its
+    reference gradients ``G`` (8,8,3) q a J and weights ``w`` (8,) mm^3. Returns ``Jbar`` (the
+    mean dilatation; 1.0 for standard)."""
     vol = 0.0
     wJ = 0.0
     for q in range(8):
         Jq[q] = deformation_at(ue, G[q], Fq[q])
         vol += w[q]
         wJ += w[q] * Jq[q]
-        if fbar:
-            inv3(Fq[q], Fi)
-            for a in range(8):
-                for j in range(3):
-                    gq[q, a, j] = G[q, a, 0] * Fi[0, j] + G[q, a, 1] * Fi[1, j] + G[q, a, 2] * Fi[2, j]
-    if not fbar:
-        return 1.0
-    for a in range(8):
-        for j in range(3):
-            acc = 0.0
-            for q in range(8):
-                acc += w[q] * Jq[q] * gq[q, a, j]
-            gbar[a, j] = acc / wJ
-    return wJ / vol
+    return wJ / vol if fbar else 1.0
 
 
 @njit(cache=True, fastmath=False, parallel=True)
@@ -129,23 +114,17 @@ def reference_setup(X, cells, G, W):
             W[e, q] = GAUSS_WEIGHTS[q] * gradients_at(Xe, DN_GAUSS[q], G[e, q])
 
 
-@njit(cache=True, fastmath=False)
-def _kinematics_buffers():
-    """Per-thread scratch of :func:`_point_kinematics`: ue (8,3); Fq (8,3,3) q i J; gq (8,8,3)
-    q a j; Jq (8,) q; gbar (8,3) a j."""
-    return (np.empty((8, 3)), np.empty((8, 3, 3)), np.zeros((8, 8, 3)), np.empty(8),
-            np.zeros((8, 3)))
-
-
 @njit(cache=True, fastmath=False, parallel=True)
 def modified_gradients(G, W, u, cells, e0, fbar, Fb, det_min):
     """Fbar at the Gauss points of elements ``e0 .. e0 + len(Fb)`` from the reference gradients
     ``G`` (E,8,8,3) and weights ``W`` (E,8): ``Fb`` (c,8,3,3) and ``det_min`` (c,) are written."""
     for blk in prange((Fb.shape[0] + THREAD_BLOCK - 1) // THREAD_BLOCK):
-        ue, Fq, gq, Jq, gbar = _kinematics_buffers()
+        ue = np.empty((8, 3))                                              # (8,3) a i
+        Fq = np.empty((8, 3, 3))                                           # (8,3,3) q i J
+        Jq = np.empty(8)                                                   # (8,) q
         for c in range(blk * THREAD_BLOCK, min(Fb.shape[0], (blk + 1) * THREAD_BLOCK)):
             _gather(u, cells, e0 + c, ue)
-            Jbar = _point_kinematics(G[e0 + c], W[e0 + c], ue, fbar, Fq, gq, Jq, gbar)
+            Jbar = _point_kinematics(G[e0 + c], W[e0 + c], ue, fbar, Fq, Jq)
             dmin = np.inf
             for q in range(8):
                 dmin = min(dmin, Jq[q])
@@ -156,150 +135,189 @@ def modified_gradients(G, W, u, cells, e0, fbar, Fb, det_min):
             det_min[c] = dmin
 
 
-@njit(cache=True, fastmath=False, parallel=True)
+@njit(cache=True, fastmath={"contract"})
+def _first_elasticity(Fb, Sq, Dq, A):
+    """``A`` (9,9) iJ kL ``= Fbar_iI D_IJKL Fbar_kK + delta_ik S_JL`` from ``Fb`` (3,3),
+    ``Sq`` (3,3), ``Dq`` (3,3,3,3); the upper triangle is built and mirrored (major symmetry
+    of D)."""
+    Y = np.empty((3, 3, 3, 3))                                             # (3,3,3,3) i J K L
+    for i in range(3):
+        for J_ in range(3):
+            for K in range(3):
+                for L in range(3):
+                    Y[i, J_, K, L] = (Fb[i, 0] * Dq[0, J_, K, L] + Fb[i, 1] * Dq[1, J_, K, L]
+                                      + Fb[i, 2] * Dq[2, J_, K, L])
+    for r in range(9):
+        i, J_ = r // 3, r % 3
+        for col in range(r, 9):
+            kk, L = col // 3, col % 3
+            v = Fb[kk, 0] * Y[i, J_, 0, L] + Fb[kk, 1] * Y[i, J_, 1, L] + Fb[kk, 2] * Y[i, J_, 2, L]
+            if i == kk:
+                v += Sq[J_, L]
+            A[r, col] = v
+            A[col, r] = v
+
+
+@njit(cache=True, fastmath={"contract"}, parallel=True)
 def element_tangents(G, W, u, cells, e0, fbar, S, D, ke, fe):
     """Element stiffness ``ke[e0+c]`` (24,24) and internal force ``fe[e0+c]`` (24,) from the
     material response at Fbar: ``S`` (c,8,3,3), ``D`` (c,8,3,3,3,3) (see module docstring).
 
-    Per Gauss point the first elasticity tensor ``A_iJkL = Fbar_iI D_IJKL Fbar_kK +
-    delta_ik S_JL`` (9x9) carries the material and geometric parts together; the standard
-    block is then ``K_ab,ik = G_aJ A_iJkL G_bL`` (upper node pairs b >= a, mirrored)."""
+    Every Gauss-point term of the tangent has the form ``G_aJ X_iJkL G_bL``, so each point
+    adds ``K_ab,ik = G_aJ At_iJkL G_bL`` with one effective 9x9 tensor ``At`` (see "Kernel"
+    in the module docstring); the two contractions run over all node pairs with the node
+    index b innermost and contiguous (``U`` (3,3,3,8) i J k b, ``K`` (8,3,3,8) a i k b), which
+    LLVM turns into AVX2 FMAs. F-bar's ``gbar`` terms are added once per element."""
     n_c = S.shape[0]
     for blk in prange((n_c + THREAD_BLOCK - 1) // THREAD_BLOCK):
-        ue, Fq, gq, Jq, gbar = _kinematics_buffers()
+        ue = np.empty((8, 3))                                              # (8,3) a i
+        Fq = np.empty((8, 3, 3))                                           # (8,3,3) q i J
+        Jq = np.empty(8)                                                   # (8,) q
+        H = np.empty((8, 3, 3))                                            # (8,3,3) q i J  F^-T
+        Fi = np.empty((3, 3))                                              # (3,3) J i  F^-1
         Fb = np.empty((3, 3))                                              # (3,3) i J
         P = np.empty((3, 3))                                               # (3,3) i J
-        Wb = np.empty((3, 3))                                              # (3,3) i J  A:Fbar
-        Y = np.empty((3, 3, 3, 3))                                         # (3,3,3,3) i J K L
-        A = np.empty((3, 3, 3, 3))                                         # (3,3,3,3) i J k L
-        t = np.empty((8, 3, 3, 3))                                         # (8,3,3,3) a i k L
-        k = np.empty((24, 24))                                             # (24,24) ai bk
-        m_w = np.empty((24, 24))                                           # (24,24) ai bk
-        m_s = np.empty((24, 24))                                           # (24,24) ai bk
-        g_flat = gq.reshape(8, 24)                                         # (8,24) q aj
-        f = np.empty(24)                                                   # (24,) ai
-        h = np.zeros(24)                                                   # (24,) ai
-        pv = np.empty(24)                                                  # (24,) ai
-        mv = np.empty(24)                                                  # (24,) ai
+        Mm = np.empty((3, 3))                                              # (3,3) i J  A:Fbar + P
+        R = np.empty((3, 3))                                               # (3,3) i J
+        Q = np.empty((3, 3))                                               # (3,3) i J
+        A = np.empty((9, 9))                                               # (9,9) iJ kL
+        GT = np.empty((3, 8))                                              # (3,8) L b
+        U = np.empty((3, 2, 3, 3, 4))                                      # (3,2,3,3,4) J h i k b4
+        K = np.empty((8, 2, 3, 3, 4))                                      # (8,2,3,3,4) a h i k b4
+        Uf = U.reshape(3, 72)                                              # (3,72) J hikb4
+        Kf = K.reshape(8, 72)                                              # (8,72) a hikb4
+        th = np.ones(8)                                                    # (8,) q theta
+        gbar = np.empty((3, 8))                                            # (3,8) i a
+        V = np.empty((3, 8))                                               # (3,8) i a
+        f = np.empty((8, 3))                                               # (8,3) a i
+        s_q = np.empty(8)                                                  # (8,) q
         for c in range(blk * THREAD_BLOCK, min(n_c, (blk + 1) * THREAD_BLOCK)):
             e = e0 + c
             _gather(u, cells, e, ue)
             Ge = G[e]                                                      # (8,8,3) q a J
             wq = W[e]                                                      # (8,) q
-            Jbar = _point_kinematics(Ge, wq, ue, fbar, Fq, gq, Jq, gbar)
-            wJ_sum = 0.0
-            for q in range(8):
-                wJ_sum += wq[q] * Jq[q]
-            k[:] = 0.0
+            Jbar = _point_kinematics(Ge, wq, ue, fbar, Fq, Jq)
+            K[:] = 0.0
             f[:] = 0.0
-            m_w[:] = 0.0
-            m_s[:] = 0.0
-            s3w_sum = 0.0
+            S3 = 0.0
+            C0 = 0.0
+            wJ_sum = 0.0
+            if fbar:
+                # F^-T per point, gbar = sum_q omega_q g_q, s_q = Fbar:Pbar, S3 = sum w s / 3
+                V[:] = 0.0
+                gbar[:] = 0.0
+                for q in range(8):
+                    wJ_sum += wq[q] * Jq[q]
+                for q in range(8):
+                    inv3(Fq[q], Fi)
+                    th[q] = (Jbar / Jq[q]) ** (1.0 / 3.0)
+                    th2 = th[q] * th[q]
+                    acc = 0.0
+                    for i in range(3):
+                        for J_ in range(3):
+                            H[q, i, J_] = Fi[J_, i]
+                            acc += Fq[q, i, J_] * (Fq[q, i, 0] * S[c, q, 0, J_] + Fq[q, i, 1] * S[c, q, 1, J_]
+                                                   + Fq[q, i, 2] * S[c, q, 2, J_])
+                    s_q[q] = th2 * acc
+                    S3 += wq[q] * s_q[q] / 3.0
+                    om = wq[q] * Jq[q] / wJ_sum
+                    for i in range(3):
+                        for a in range(8):
+                            gbar[i, a] += om * (Ge[q, a, 0] * H[q, i, 0] + Ge[q, a, 1] * H[q, i, 1]
+                                                + Ge[q, a, 2] * H[q, i, 2])
             for q in range(8):
                 Gp = Ge[q]                                                 # (8,3) a J
-                g = gq[q]                                                  # (8,3) a j
                 w = wq[q]
-                theta = 1.0
-                if fbar:
-                    theta = (Jbar / Jq[q]) ** (1.0 / 3.0)
-                    for a in range(8):
-                        for j in range(3):
-                            h[3 * a + j] = (gbar[a, j] - g[a, j]) / 3.0
+                theta = th[q]
                 for i in range(3):
                     for I in range(3):
                         Fb[i, I] = theta * Fq[q, i, I]
                 Sq = S[c, q]                                               # (3,3) I J
-                Dq = D[c, q]                                               # (3,3,3,3) I J K L
-                for i in range(3):
-                    for J_ in range(3):
-                        for K in range(3):
-                            for L in range(3):
-                                Y[i, J_, K, L] = (Fb[i, 0] * Dq[0, J_, K, L] + Fb[i, 1] * Dq[1, J_, K, L]
-                                                  + Fb[i, 2] * Dq[2, J_, K, L])
-                for i in range(3):
-                    for J_ in range(3):
-                        for kk in range(3):
-                            for L in range(3):
-                                A[i, J_, kk, L] = (Fb[kk, 0] * Y[i, J_, 0, L] + Fb[kk, 1] * Y[i, J_, 1, L]
-                                                   + Fb[kk, 2] * Y[i, J_, 2, L])
-                        for L in range(3):
-                            A[i, J_, i, L] += Sq[J_, L]
+                _first_elasticity(Fb, Sq, D[c, q], A)
                 for i in range(3):
                     for J_ in range(3):
                         P[i, J_] = Fb[i, 0] * Sq[0, J_] + Fb[i, 1] * Sq[1, J_] + Fb[i, 2] * Sq[2, J_]
-                for a in range(8):
-                    for i in range(3):
-                        pv[3 * a + i] = P[i, 0] * Gp[a, 0] + P[i, 1] * Gp[a, 1] + P[i, 2] * Gp[a, 2]
+                t2w = theta * theta * w
                 if fbar:
-                    # m_ai = (A:Fbar G_a)_i, s = Fbar:Pbar, c = Fbar:A:Fbar
-                    s_bar = 0.0
-                    c_bar = 0.0
+                    s = s_q[q]
+                    cb = 0.0
                     for i in range(3):
                         for J_ in range(3):
                             acc = 0.0
-                            for kk in range(3):
-                                for L in range(3):
-                                    acc += A[i, J_, kk, L] * Fb[kk, L]
-                            Wb[i, J_] = acc
-                            s_bar += Fb[i, J_] * P[i, J_]
-                            c_bar += Fb[i, J_] * acc
-                    for a in range(8):
-                        for i in range(3):
-                            mv[3 * a + i] = (Wb[i, 0] * Gp[a, 0] + Wb[i, 1] * Gp[a, 1]
-                                             + Wb[i, 2] * Gp[a, 2] + pv[3 * a + i])  # m + p
+                            for r in range(9):
+                                acc += A[3 * i + J_, r] * Fb[r // 3, r % 3]
+                            Mm[i, J_] = acc + P[i, J_]
+                            cb += Fb[i, J_] * acc
                     tw = theta * w
-                    hh = (c_bar + s_bar) * w
-                    s3w = w * s_bar / 3.0
-                    s3w_sum += s3w
+                    hh = (cb + s) * w
+                    C0 += hh
                     omega = w * Jq[q] / wJ_sum
-                    gv = g_flat[q]                                         # (24,) aj
-                    for r in range(24):
-                        f[r] += w * (theta * pv[r] + s_bar * h[r])
-                        thr = tw * h[r]
-                        tmr = tw * mv[r] + hh * h[r]
-                        for col in range(r, 24):
-                            k[r, col] += thr * mv[col] + tmr * h[col]
-                        # sum_q omega_q g (x) g and sum_q s_q w_q / 3 g (x) g on node pairs
-                        # b >= a, permuted into d2 ln Jbar and s/3 g_ak g_bi per element below
-                        o_r = omega * gv[r]
-                        s_r = s3w * gv[r]
-                        for col in range(r - r % 3, 24):
-                            m_w[r, col] += o_r * gv[col]
-                            m_s[r, col] += s_r * gv[col]
+                    cm = -tw / 3.0
+                    gam = hh / 9.0 + S3 * omega
+                    bet = w * s / 3.0 - S3 * omega
+                    Hq = H[q]                                              # (3,3) i J
+                    for r in range(9):
+                        i, J_ = r // 3, r % 3
+                        for col in range(9):
+                            kk, L = col // 3, col % 3
+                            A[r, col] = (t2w * A[r, col]
+                                         + cm * (Hq[i, J_] * Mm[kk, L] + Mm[i, J_] * Hq[kk, L])
+                                         + gam * Hq[i, J_] * Hq[kk, L] + bet * Hq[kk, J_] * Hq[i, L])
+                    for i in range(3):
+                        for J_ in range(3):
+                            R[i, J_] = tw * P[i, J_] - w * s / 3.0 * Hq[i, J_]
+                            Q[i, J_] = tw / 3.0 * Mm[i, J_] - hh / 9.0 * Hq[i, J_]
+                    for i in range(3):
+                        for a in range(8):
+                            V[i, a] += Gp[a, 0] * Q[i, 0] + Gp[a, 1] * Q[i, 1] + Gp[a, 2] * Q[i, 2]
                 else:
-                    for r in range(24):
-                        f[r] += w * pv[r]
-                t2w = theta * theta * w
+                    for r in range(9):
+                        for col in range(9):
+                            A[r, col] *= t2w
+                    for i in range(3):
+                        for J_ in range(3):
+                            R[i, J_] = w * P[i, J_]
                 for a in range(8):
                     for i in range(3):
+                        f[a, i] += Gp[a, 0] * R[i, 0] + Gp[a, 1] * R[i, 1] + Gp[a, 2] * R[i, 2]
+                for L in range(3):
+                    for b in range(8):
+                        GT[L, b] = Gp[b, L]
+                # U_iJkb = At_iJkL G_bL, then K_aikb += G_aJ U_iJkb over the half blocks
+                # h = b // 4 that hold pairs b >= a (b innermost: AVX2)
+                for i in range(3):
+                    for J_ in range(3):
                         for kk in range(3):
-                            for L in range(3):
-                                t[a, i, kk, L] = t2w * (Gp[a, 0] * A[i, 0, kk, L] + Gp[a, 1] * A[i, 1, kk, L]
-                                                        + Gp[a, 2] * A[i, 2, kk, L])
+                            a0 = A[3 * i + J_, 3 * kk]
+                            a1 = A[3 * i + J_, 3 * kk + 1]
+                            a2 = A[3 * i + J_, 3 * kk + 2]
+                            for b in range(8):
+                                U[J_, b // 4, i, kk, b % 4] = a0 * GT[0, b] + a1 * GT[1, b] + a2 * GT[2, b]
                 for a in range(8):
-                    for b in range(a, 8):
-                        for i in range(3):
-                            for kk in range(3):
-                                k[3 * a + i, 3 * b + kk] += (t[a, i, kk, 0] * Gp[b, 0] + t[a, i, kk, 1] * Gp[b, 1]
-                                                             + t[a, i, kk, 2] * Gp[b, 2])
+                    g0, g1, g2 = Gp[a, 0], Gp[a, 1], Gp[a, 2]
+                    for r in range(36 * (a // 4), 72):
+                        Kf[a, r] = Kf[a, r] + g0 * Uf[0, r] + g1 * Uf[1, r] + g2 * Uf[2, r]
             if fbar:
-                # s/3 g_ak g_bi (summed over q) + (sum_q s_q w_q / 3) d2 ln Jbar with
-                # d2 ln Jbar = sum_q omega_q (g_ai g_bk - g_ak g_bi) - gbar_ai gbar_bk
+                # gbar (x) V + V (x) gbar + (sum_q hh / 9 - S3) gbar (x) gbar, and S3 gbar in f
+                kap = C0 / 9.0 - S3
                 for a in range(8):
                     for i in range(3):
-                        r = 3 * a + i
-                        for b in range(a, 8):
-                            for kk in range(3):
-                                col = 3 * b + kk
-                                rs = 3 * a + kk
-                                cs = 3 * b + i
-                                k[r, col] += m_s[rs, cs] + s3w_sum * (
-                                    m_w[r, col] - m_w[rs, cs] - gbar[a, i] * gbar[b, kk])
-            for r in range(24):
-                fe[e, r] = f[r]
-                for col in range(r, 24):
-                    ke[e, r, col] = k[r, col]
-                    ke[e, col, r] = k[r, col]
+                        ga = gbar[i, a]
+                        va = V[i, a]
+                        f[a, i] += S3 * ga
+                        for kk in range(3):
+                            for b in range(a, 8):
+                                K[a, b // 4, i, kk, b % 4] += (ga * (V[kk, b] + kap * gbar[kk, b])
+                                                               + va * gbar[kk, b])
+            for a in range(8):
+                for i in range(3):
+                    r = 3 * a + i
+                    fe[e, r] = f[a, i]
+                    for b in range(a, 8):
+                        for kk in range(3):
+                            v = K[a, b // 4, i, kk, b % 4]
+                            ke[e, r, 3 * b + kk] = v
+                            ke[e, 3 * b + kk, r] = v
 
 
 def element_buffers(n_el: int, n_dof: int, out) -> tuple[np.ndarray, np.ndarray]:
