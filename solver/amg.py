@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.sparse as sp
+from numba import njit
 
 from myomesh.errors import SolverError
 
@@ -37,21 +38,72 @@ SA_OPTIONS = {"symmetry": "symmetric", "strength": ("symmetric", {"theta": 0.0})
               "max_coarse": 500, "improve_candidates": None,
               "smooth": ("jacobi", {"omega": 4.0 / 3.0, "degree": 1}),
               "presmoother": ("gauss_seidel", {"sweep": "forward"}),
-              "postsmoother": ("gauss_seidel", {"sweep": "backward"})}
+              "postsmoother": ("gauss_seidel", {"sweep": "backward"}),
+              "coarse_solver": "cholesky"}
+
+
+@njit(cache=True, fastmath=False)
+def _node_blocks(indptr, indices, data, b_indptr, b_indices, b_data):
+    """Copy a CSR matrix whose rows ``3a, 3a+1, 3a+2`` share one column list made of whole
+    node triples ``3b, 3b+1, 3b+2`` into BSR arrays with 3x3 blocks; False (arrays partly
+    written) if the matrix is not of that form."""
+    n_blk = 0
+    b_indptr[0] = 0
+    for a in range(len(b_indptr) - 1):
+        r0 = indptr[3 * a]
+        length = indptr[3 * a + 1] - r0
+        if length % 3 != 0:
+            return False
+        for i in range(1, 3):
+            if indptr[3 * a + i + 1] - indptr[3 * a + i] != length:
+                return False
+        for j in range(length // 3):
+            col = indices[r0 + 3 * j]
+            if col % 3 != 0:
+                return False
+            for i in range(3):
+                start = indptr[3 * a + i] + 3 * j
+                for k in range(3):
+                    if indices[start + k] != col + k:
+                        return False
+                    b_data[n_blk, i, k] = data[start + k]
+            b_indices[n_blk] = col // 3
+            n_blk += 1
+        b_indptr[a + 1] = n_blk
+    return True
 
 
 def node_blocked(K: sp.spmatrix) -> sp.spmatrix:
-    """``K`` as BSR with 3x3 blocks when its size allows it (else CSR)."""
-    if K.shape[0] % 3 == 0:
-        return sp.bsr_matrix(K, blocksize=(3, 3))
-    return sp.csr_matrix(K)
+    """``K`` (f,f) as BSR with 3x3 node blocks. A CSR matrix already made of whole node
+    blocks (the assembled pattern with whole nodes constrained) is copied by one pass of
+    :func:`_node_blocks`; any other matrix goes through SciPy's conversion (which stores the
+    missing block entries as zeros), or stays CSR when ``f`` is not a multiple of 3."""
+    if K.shape[0] % 3 != 0 or K.shape[1] % 3 != 0:
+        return sp.csr_matrix(K)
+    if sp.issparse(K) and K.format == "csr" and K.nnz % 9 == 0:
+        n_blk = K.nnz // 9
+        b_indptr = np.empty(K.shape[0] // 3 + 1, dtype=K.indices.dtype)   # (f/3+1,)
+        b_indices = np.empty(n_blk, dtype=K.indices.dtype)                 # (nb,)
+        b_data = np.empty((n_blk, 3, 3), dtype=K.dtype)                    # (nb,3,3)
+        if _node_blocks(K.indptr, K.indices, K.data, b_indptr, b_indices, b_data):
+            return sp.bsr_matrix((b_data, b_indices, b_indptr), shape=K.shape, copy=False)
+    return sp.bsr_matrix(K, blocksize=(3, 3))
 
 
 def build_hierarchy(K: sp.spmatrix, B: np.ndarray | None):
-    """pyamg SA hierarchy of ``K`` (f,f) with near-null space ``B`` (f,k) or None."""
+    """pyamg SA hierarchy of ``K`` (f,f), BSR or CSR, with near-null space ``B`` (f,k) or
+    None. The coarsest level is factorised here (dense Cholesky; the SVD pseudo-inverse if
+    that level is not positive definite)."""
     import pyamg
+    import scipy.linalg
 
-    return pyamg.smoothed_aggregation_solver(node_blocked(K), B=B, **SA_OPTIONS)
+    ml = pyamg.smoothed_aggregation_solver(K, B=B, **SA_OPTIONS)
+    coarse = ml.levels[-1].A
+    try:
+        ml.coarse_solver(coarse, np.zeros(coarse.shape[0]))
+    except scipy.linalg.LinAlgError:
+        ml.coarse_solver = pyamg.coarse_grid_solver("pinv")
+    return ml
 
 
 class ReusableAMG:
@@ -80,9 +132,9 @@ class ReusableAMG:
               maxiter: int = 400) -> np.ndarray:
         """``x`` (f,) with ``|rhs - K x| <= rtol |rhs|``; raises SolverError if CG fails even
         with a hierarchy built for ``K``."""
-        K = sp.csr_matrix(K)
-        rhs = np.asarray(rhs, dtype=np.float64)                            # (f,)
         pattern = (K.shape, K.nnz)
+        K = node_blocked(K)
+        rhs = np.asarray(rhs, dtype=np.float64)                            # (f,)
         fresh = self._ml is None or pattern != self._pattern
         if fresh:
             self._rebuild(K, pattern)
@@ -103,12 +155,12 @@ class ReusableAMG:
                               "iterations (indefinite tangent? try solver method 'direct')")
         return x
 
-    def _rebuild(self, K: sp.csr_matrix, pattern: tuple) -> None:
+    def _rebuild(self, K: sp.spmatrix, pattern: tuple) -> None:
         self._ml = build_hierarchy(K, self.B)
         self._pattern = pattern
         self.builds += 1
 
-    def _cg(self, K: sp.csr_matrix, rhs: np.ndarray, rtol: float,
+    def _cg(self, K: sp.spmatrix, rhs: np.ndarray, rtol: float,
             maxiter: int) -> tuple[np.ndarray, int, bool]:
         from pyamg.krylov import cg
 

@@ -101,15 +101,19 @@ def solve(model: Model, out_dir: str | os.PathLike, progress: bool = True) -> Re
     writer.frame(0.0, u, states)
     bar = _Progress(progress, model.steps[-1].t_end)
     t_start = 0.0
+    amg, amg_free = None, None
     try:
         with bar:
             for index, step in enumerate(model.steps):
                 cond = system.conditions(index)
 
-                # One AMG hierarchy per step: the free dofs (and so the pattern and the
-                # rigid-body modes) are fixed within a step; ReusableAMG rebuilds it when CG
-                # with the stale one degrades.
-                amg = ReusableAMG(rigid_body_modes(system.X, cond.dofmap.free))
+                # One AMG hierarchy for all consecutive steps with the same free dofs (and so
+                # the same pattern and rigid-body modes): only the first Newton iteration of
+                # the analysis pays the setup; ReusableAMG rebuilds when CG with the stale
+                # hierarchy fails or needs too many extra iterations.
+                if amg_free is None or not np.array_equal(amg_free, cond.dofmap.free):
+                    amg_free = np.array(cond.dofmap.free)
+                    amg = ReusableAMG(rigid_body_modes(system.X, amg_free))
 
                 def linear(K, rhs, method=step.options.linear, amg=amg):
                     return solve_linear(K, rhs, method=method, amg=amg)

@@ -98,3 +98,32 @@ def test_an_indefinite_matrix_is_a_solver_error():
     amg = ReusableAMG(rigid_body_modes(X, free))
     with pytest.raises(SolverError, match="did not converge"):
         amg.solve(K0 - shift * sp.identity(len(free)), np.ones(len(free)), maxiter=50)
+
+
+def test_node_blocks_are_copied_exactly_and_other_matrices_still_convert():
+    # A clamped tangent (whole nodes removed) is copied block by block: the BSR equals the
+    # CSR entry by entry (a copy, no arithmetic: exact). With one dof of a node removed the
+    # rows no longer come in node triples; SciPy's conversion is then used, still exact.
+    from solver.amg import node_blocked
+
+    (K0, _), free, X = clamped_tangents((5, 4, 4))
+    Kb = node_blocked(K0)
+    assert Kb.format == "bsr" and Kb.blocksize == (3, 3) and Kb.nnz == K0.nnz
+    assert abs(Kb - K0).max() == 0.0
+    keep = np.r_[0:4, 5:K0.shape[0] - 2]                                  # drops dof 4 and two more
+    K_odd = K0[keep][:, keep]
+    Kc = node_blocked(K_odd)
+    assert Kc.format == "bsr" and abs(Kc - K_odd).max() == 0.0
+
+
+def test_an_indefinite_coarsest_level_falls_back_to_the_pseudo_inverse():
+    # Dense Cholesky of the coarsest level needs it positive definite; shifted to the middle
+    # of the spectrum it is not, and the hierarchy carries the SVD pseudo-inverse instead.
+    from solver.amg import build_hierarchy
+
+    (K0, _), free, X = clamped_tangents((5, 4, 4))
+    assert "cholesky" in build_hierarchy(K0, rigid_body_modes(X, free)).coarse_solver.name()
+    shift = 0.5 * spla.eigsh(K0, k=1, return_eigenvectors=False)[0]
+    ml = build_hierarchy(K0 - shift * sp.identity(len(free), format="csr"),
+                         rigid_body_modes(X, free))
+    assert "pinv" in ml.coarse_solver.name()
