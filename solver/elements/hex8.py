@@ -61,11 +61,14 @@ from myomesh.errors import SolverError
 from solver.kinematics import (DN_GAUSS, GAUSS_WEIGHTS, cauchy_stress, deformation_at,
                                gradients_at, inv3)
 from solver.materials.base import Material, PointContext
+from solver.materials.elastic import elastic_point_tangent
 
 VOIGT_I = np.array([0, 1, 2, 0, 1, 0])   # Voigt order 00, 11, 22, 01, 12, 02
 VOIGT_J = np.array([0, 1, 2, 1, 2, 2])
 CHUNK = 4096                              # elements per material call
 THREAD_BLOCK = 64                         # elements per buffer set inside the kernels
+NO_POINTS_S = np.empty((0, 8, 3, 3))      # S, D arguments of a kernel that evaluates a point law
+NO_POINTS_D = np.empty((0, 8, 3, 3, 3, 3))
 
 
 @dataclass
@@ -136,17 +139,18 @@ def modified_gradients(G, W, u, cells, e0, fbar, Fb, det_min):
 
 
 @njit(cache=True, fastmath={"contract"})
-def _first_elasticity(Fb, Sq, Dq, A):
+def _first_elasticity(Fb, Sq, Dq, Y, A):
     """``A`` (9,9) iJ kL ``= Fbar_iI D_IJKL Fbar_kK + delta_ik S_JL`` from ``Fb`` (3,3),
-    ``Sq`` (3,3), ``Dq`` (3,3,3,3); the upper triangle is built and mirrored (major symmetry
-    of D)."""
-    Y = np.empty((3, 3, 3, 3))                                             # (3,3,3,3) i J K L
+    ``Sq`` (3,3), ``Dq`` (3,3,3,3); ``Y`` (3,3,3,3) i J K L is scratch. The symmetries of D
+    are used: ``Y = Fbar D`` on K <= L only (minor), and the upper triangle of A, mirrored
+    (major)."""
     for i in range(3):
         for J_ in range(3):
             for K in range(3):
-                for L in range(3):
-                    Y[i, J_, K, L] = (Fb[i, 0] * Dq[0, J_, K, L] + Fb[i, 1] * Dq[1, J_, K, L]
-                                      + Fb[i, 2] * Dq[2, J_, K, L])
+                for L in range(K, 3):
+                    v = Fb[i, 0] * Dq[0, J_, K, L] + Fb[i, 1] * Dq[1, J_, K, L] + Fb[i, 2] * Dq[2, J_, K, L]
+                    Y[i, J_, K, L] = v
+                    Y[i, J_, L, K] = v
     for r in range(9):
         i, J_ = r // 3, r % 3
         for col in range(r, 9):
@@ -159,28 +163,34 @@ def _first_elasticity(Fb, Sq, Dq, A):
 
 
 @njit(cache=True, fastmath={"contract"}, parallel=True)
-def element_tangents(G, W, u, cells, e0, fbar, S, D, ke, fe):
-    """Element stiffness ``ke[e0+c]`` (24,24) and internal force ``fe[e0+c]`` (24,) from the
-    material response at Fbar: ``S`` (c,8,3,3), ``D`` (c,8,3,3,3,3) (see module docstring).
+def element_tangents(G, W, u, cells, e0, n_c, fbar, law, lam, mu, S, D, ke, fe, det_min):
+    """Element stiffness ``ke[e0+c]`` (24,24), internal force ``fe[e0+c]`` (24,) and
+    ``det_min[e0+c]`` for ``c < n_c``. The material response at Fbar is ``S`` (n_c,8,3,3),
+    ``D`` (n_c,8,3,3,3,3) when ``law == 0``; otherwise the stateless point law ``law`` of
+    :func:`solver.materials.elastic.elastic_point_tangent` (Lame ``lam``, ``mu`` MPa) gives S
+    and the first elasticity tensor A here, at each Gauss point, and ``S``, ``D`` are not read.
 
     Every Gauss-point term of the tangent has the form ``G_aJ X_iJkL G_bL``, so each point
     adds ``K_ab,ik = G_aJ At_iJkL G_bL`` with one effective 9x9 tensor ``At`` (see "Kernel"
     in the module docstring); the two contractions run over all node pairs with the node
     index b innermost and contiguous (``U`` (3,3,3,8) i J k b, ``K`` (8,3,3,8) a i k b), which
     LLVM turns into AVX2 FMAs. F-bar's ``gbar`` terms are added once per element."""
-    n_c = S.shape[0]
     for blk in prange((n_c + THREAD_BLOCK - 1) // THREAD_BLOCK):
         ue = np.empty((8, 3))                                              # (8,3) a i
         Fq = np.empty((8, 3, 3))                                           # (8,3,3) q i J
         Jq = np.empty(8)                                                   # (8,) q
         H = np.empty((8, 3, 3))                                            # (8,3,3) q i J  F^-T
         Fi = np.empty((3, 3))                                              # (3,3) J i  F^-1
-        Fb = np.empty((3, 3))                                              # (3,3) i J
+        Fbq = np.empty((8, 3, 3))                                          # (8,3,3) q i J
+        Sp = np.empty((8, 3, 3))                                           # (8,3,3) q I J
+        Ap = np.empty((8, 9, 9))                                           # (8,9,9) q iJ kL
+        C = np.empty((3, 3))                                               # (3,3) scratch
+        Ci = np.empty((3, 3))                                              # (3,3) scratch
         P = np.empty((3, 3))                                               # (3,3) i J
         Mm = np.empty((3, 3))                                              # (3,3) i J  A:Fbar + P
         R = np.empty((3, 3))                                               # (3,3) i J
         Q = np.empty((3, 3))                                               # (3,3) i J
-        A = np.empty((9, 9))                                               # (9,9) iJ kL
+        Y = np.empty((3, 3, 3, 3))                                         # (3,3,3,3) i J K L
         GT = np.empty((3, 8))                                              # (3,8) L b
         U = np.empty((3, 2, 3, 3, 4))                                      # (3,2,3,3,4) J h i k b4
         K = np.empty((8, 2, 3, 3, 4))                                      # (8,2,3,3,4) a h i k b4
@@ -197,6 +207,21 @@ def element_tangents(G, W, u, cells, e0, fbar, S, D, ke, fe):
             Ge = G[e]                                                      # (8,8,3) q a J
             wq = W[e]                                                      # (8,) q
             Jbar = _point_kinematics(Ge, wq, ue, fbar, Fq, Jq)
+            dmin = np.inf
+            for q in range(8):
+                # Fbar, S and A = Fbar D Fbar + I S at every point first
+                dmin = min(dmin, Jq[q])
+                if fbar:
+                    th[q] = (Jbar / Jq[q]) ** (1.0 / 3.0)
+                for i in range(3):
+                    for I in range(3):
+                        Fbq[q, i, I] = th[q] * Fq[q, i, I]
+                if law == 0:
+                    Sp[q] = S[c, q]
+                    _first_elasticity(Fbq[q], S[c, q], D[c, q], Y, Ap[q])
+                else:
+                    elastic_point_tangent(law, lam, mu, Fbq[q], Sp[q], Ap[q], C, Ci)
+            det_min[e] = dmin
             K[:] = 0.0
             f[:] = 0.0
             S3 = 0.0
@@ -210,15 +235,13 @@ def element_tangents(G, W, u, cells, e0, fbar, S, D, ke, fe):
                     wJ_sum += wq[q] * Jq[q]
                 for q in range(8):
                     inv3(Fq[q], Fi)
-                    th[q] = (Jbar / Jq[q]) ** (1.0 / 3.0)
-                    th2 = th[q] * th[q]
                     acc = 0.0
                     for i in range(3):
                         for J_ in range(3):
                             H[q, i, J_] = Fi[J_, i]
-                            acc += Fq[q, i, J_] * (Fq[q, i, 0] * S[c, q, 0, J_] + Fq[q, i, 1] * S[c, q, 1, J_]
-                                                   + Fq[q, i, 2] * S[c, q, 2, J_])
-                    s_q[q] = th2 * acc
+                            acc += Fbq[q, i, J_] * (Fbq[q, i, 0] * Sp[q, 0, J_] + Fbq[q, i, 1] * Sp[q, 1, J_]
+                                                    + Fbq[q, i, 2] * Sp[q, 2, J_])
+                    s_q[q] = acc
                     S3 += wq[q] * s_q[q] / 3.0
                     om = wq[q] * Jq[q] / wJ_sum
                     for i in range(3):
@@ -229,11 +252,9 @@ def element_tangents(G, W, u, cells, e0, fbar, S, D, ke, fe):
                 Gp = Ge[q]                                                 # (8,3) a J
                 w = wq[q]
                 theta = th[q]
-                for i in range(3):
-                    for I in range(3):
-                        Fb[i, I] = theta * Fq[q, i, I]
-                Sq = S[c, q]                                               # (3,3) I J
-                _first_elasticity(Fb, Sq, D[c, q], A)
+                Fb = Fbq[q]                                                # (3,3) i J
+                Sq = Sp[q]                                                 # (3,3) I J
+                A = Ap[q]                                                  # (9,9) iJ kL
                 for i in range(3):
                     for J_ in range(3):
                         P[i, J_] = Fb[i, 0] * Sq[0, J_] + Fb[i, 1] * Sq[1, J_] + Fb[i, 2] * Sq[2, J_]
@@ -258,11 +279,13 @@ def element_tangents(G, W, u, cells, e0, fbar, S, D, ke, fe):
                     Hq = H[q]                                              # (3,3) i J
                     for r in range(9):
                         i, J_ = r // 3, r % 3
-                        for col in range(9):
+                        for col in range(r, 9):
                             kk, L = col // 3, col % 3
-                            A[r, col] = (t2w * A[r, col]
-                                         + cm * (Hq[i, J_] * Mm[kk, L] + Mm[i, J_] * Hq[kk, L])
-                                         + gam * Hq[i, J_] * Hq[kk, L] + bet * Hq[kk, J_] * Hq[i, L])
+                            v = (t2w * A[r, col]
+                                 + cm * (Hq[i, J_] * Mm[kk, L] + Mm[i, J_] * Hq[kk, L])
+                                 + gam * Hq[i, J_] * Hq[kk, L] + bet * Hq[kk, J_] * Hq[i, L])
+                            A[r, col] = v
+                            A[col, r] = v
                     for i in range(3):
                         for J_ in range(3):
                             R[i, J_] = tw * P[i, J_] - w * s / 3.0 * Hq[i, J_]
@@ -444,6 +467,13 @@ class Hex8Block:
         n_el = self.n_elements
         ke, fe = element_buffers(n_el, 24, out)                            # (E,24,24), (E,24)
         det_min = np.empty(n_el)                                           # (E,)
+        law = getattr(self.material, "point_law", 0)
+        if law and not state_committed:
+            # a stateless point law: evaluated inside the kernel, D never leaves the core
+            lam, mu = self.material.point_params
+            element_tangents(self.G, self.W, u, self.cells, 0, n_el, self.fbar, law, lam, mu,
+                             NO_POINTS_S, NO_POINTS_D, ke, fe, det_min)
+            return BlockEval(ke, fe, {}, det_min)
         trial = {k: np.empty_like(v) for k, v in state_committed.items()}
         for e0 in range(0, n_el, CHUNK):
             e1 = min(e0 + CHUNK, n_el)
@@ -455,9 +485,10 @@ class Hex8Block:
                                                self._context(e0, e1, dt, activation))
             for k, v in new.items():
                 trial[k][e0:e1] = v.reshape(e1 - e0, 8, *v.shape[1:])
-            element_tangents(self.G, self.W, u, self.cells, e0, self.fbar,
+            element_tangents(self.G, self.W, u, self.cells, e0, e1 - e0, self.fbar, 0, 0.0, 0.0,
                              np.ascontiguousarray(S).reshape(e1 - e0, 8, 3, 3),
-                             np.ascontiguousarray(D).reshape(e1 - e0, 8, 3, 3, 3, 3), ke, fe)
+                             np.ascontiguousarray(D).reshape(e1 - e0, 8, 3, 3, 3, 3), ke, fe,
+                             det_min)
         return BlockEval(ke, fe, trial, det_min)
 
     def outputs(self, u: np.ndarray, state: dict) -> dict[str, np.ndarray]:

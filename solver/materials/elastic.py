@@ -57,6 +57,39 @@ def check_moduli(values: dict[str, Any], error: ErrorFactory) -> None:
 
 
 POINT_BLOCK = 256                         # points per buffer set inside the kernels
+NEO_HOOKEAN = 1                           # point-law codes (``IsotropicElastic.point_law``)
+ST_VENANT_KIRCHHOFF = 2
+
+
+@njit(cache=True, fastmath=False, inline="always")
+def neo_hookean_stress(F, lam, mu, S, C, Ci):
+    """Neo-Hookean S (3,3) at one point F (3,3), with ``C`` and ``Ci = C^-1`` (3,3) written;
+    returns ``c2 = mu - lam ln J``, or NaN (and S NaN) where det F <= 0."""
+    for I in range(3):
+        for J in range(3):
+            C[I, J] = F[0, I] * F[0, J] + F[1, I] * F[1, J] + F[2, I] * F[2, J]
+    detC = inv3(C, Ci)
+    if not (det3(F) > 0.0 and detC > 0.0):
+        S[:] = np.nan
+        return np.nan
+    c2 = mu - lam * 0.5 * np.log(detC)
+    for I in range(3):
+        for J in range(3):
+            S[I, J] = (mu if I == J else 0.0) - c2 * Ci[I, J]
+    return c2
+
+
+@njit(cache=True, fastmath=False, inline="always")
+def svk_stress(F, lam, mu, S):
+    """St Venant-Kirchhoff S (3,3) at one point F (3,3)."""
+    for I in range(3):
+        for J in range(3):
+            E = 0.5 * (F[0, I] * F[0, J] + F[1, I] * F[1, J] + F[2, I] * F[2, J]
+                       - (1.0 if I == J else 0.0))
+            S[I, J] = 2.0 * mu * E
+    trE = 0.5 * (S[0, 0] + S[1, 1] + S[2, 2]) / mu
+    for I in range(3):
+        S[I, I] += lam * trE
 
 
 @njit(cache=True, fastmath=False, parallel=True)
@@ -67,19 +100,12 @@ def neo_hookean_points(F, lam, mu, S, D):
         C = np.empty((3, 3))                                               # (3,3) I J
         Ci = np.empty((3, 3))                                              # (3,3) I J
         for p in range(blk * POINT_BLOCK, min(n_p, (blk + 1) * POINT_BLOCK)):
-            for I in range(3):
-                for J in range(3):
-                    C[I, J] = F[p, 0, I] * F[p, 0, J] + F[p, 1, I] * F[p, 1, J] + F[p, 2, I] * F[p, 2, J]
-            detC = inv3(C, Ci)
-            if not (det3(F[p]) > 0.0 and detC > 0.0):
-                S[p] = np.nan
+            c2 = neo_hookean_stress(F[p], lam, mu, S[p], C, Ci)
+            if np.isnan(c2):
                 D[p] = np.nan
                 continue
-            lnJ = 0.5 * np.log(detC)
-            c2 = mu - lam * lnJ
             for I in range(3):
                 for J in range(3):
-                    S[p, I, J] = (mu if I == J else 0.0) - c2 * Ci[I, J]
                     lc = lam * Ci[I, J]
                     for K in range(3):
                         for L in range(3):
@@ -98,20 +124,58 @@ def svk_points(F, lam, mu, S, D):
                     D0[I, J, K, L] = (lam * (I == J) * (K == L)
                                       + mu * ((I == K) * (J == L) + (I == L) * (J == K)))
     for p in prange(F.shape[0]):
-        for I in range(3):
-            for J in range(3):
-                E = 0.5 * (F[p, 0, I] * F[p, 0, J] + F[p, 1, I] * F[p, 1, J]
-                           + F[p, 2, I] * F[p, 2, J] - (1.0 if I == J else 0.0))
-                S[p, I, J] = 2.0 * mu * E
-        trE = 0.5 * (S[p, 0, 0] + S[p, 1, 1] + S[p, 2, 2]) / mu
-        for I in range(3):
-            S[p, I, I] += lam * trE
+        svk_stress(F[p], lam, mu, S[p])
         D[p] = D0
     return S, D
 
 
+@njit(cache=True, fastmath=False)
+def elastic_point_tangent(law, lam, mu, F, S, A, C, Ci):
+    """S (3,3) MPa and the first elasticity tensor ``A`` (9,9) iJ kL ``= F_iI D_IJKL F_kK +
+    delta_ik S_JL`` MPa of point law ``law`` at F (3,3), in closed form (``C``, ``Ci`` (3,3)
+    scratch). With ``H = F C^-1 = F^-T`` the push-forward of the D's above is::
+
+        neo-Hookean:  A = lam H_iJ H_kL + c2 (delta_ik C^-1_JL + H_iL H_kJ) + delta_ik S_JL
+        SVK:          A = lam F_iJ F_kL + mu (F_iL F_kJ + (F F^T)_ik delta_JL) + delta_ik S_JL
+
+    (``F Ci F^T = I`` removes one neo-Hookean term). Hex8 kernels call this per Gauss point,
+    so that D is neither built nor stored for these laws; NaN where det F <= 0."""
+    if law == NEO_HOOKEAN:
+        c2 = neo_hookean_stress(F, lam, mu, S, C, Ci)
+        for i in range(3):                                                 # C <- H = F Ci
+            for J in range(3):
+                C[i, J] = F[i, 0] * Ci[0, J] + F[i, 1] * Ci[1, J] + F[i, 2] * Ci[2, J]
+        for r in range(9):
+            i, J = r // 3, r % 3
+            for col in range(r, 9):
+                k, L = col // 3, col % 3
+                v = lam * C[i, J] * C[k, L] + c2 * C[i, L] * C[k, J]
+                if i == k:
+                    v += c2 * Ci[J, L] + S[J, L]
+                A[r, col] = v
+                A[col, r] = v
+    else:
+        svk_stress(F, lam, mu, S)
+        for i in range(3):                                                 # C <- F F^T
+            for k in range(3):
+                C[i, k] = F[i, 0] * F[k, 0] + F[i, 1] * F[k, 1] + F[i, 2] * F[k, 2]
+        for r in range(9):
+            i, J = r // 3, r % 3
+            for col in range(r, 9):
+                k, L = col // 3, col % 3
+                v = lam * F[i, J] * F[k, L] + mu * F[i, L] * F[k, J]
+                if J == L:
+                    v += mu * C[i, k]
+                if i == k:
+                    v += S[J, L]
+                A[r, col] = v
+                A[col, r] = v
+
+
 class IsotropicElastic(Material):
-    """Shared parameter handling of the two isotropic laws; ``_points`` is the kernel."""
+    """Shared parameter handling of the two isotropic laws; ``_points`` is the array kernel.
+    Both are stateless, so they also offer their point law to the hex8 kernel:
+    ``point_law`` (code of :func:`elastic_point_tangent`) and ``point_params = (lam, mu)``."""
 
     kind = "solid"
     params = ELASTIC_PARAMS
@@ -130,6 +194,11 @@ class IsotropicElastic(Material):
         type(self)._points(F, self.lam, self.mu, S, D)
         return S, D, {}
 
+    @property
+    def point_params(self) -> tuple[float, float]:
+        """(lambda, mu) MPa, the parameters of :func:`elastic_point_tangent`."""
+        return self.lam, self.mu
+
 
 @register
 class NeoHookean(IsotropicElastic):
@@ -137,6 +206,7 @@ class NeoHookean(IsotropicElastic):
 
     name = "neo_hookean"
     _points = staticmethod(neo_hookean_points)
+    point_law = NEO_HOOKEAN
 
 
 @register
@@ -145,3 +215,4 @@ class StVenantKirchhoff(IsotropicElastic):
 
     name = "st_venant_kirchhoff"
     _points = staticmethod(svk_points)
+    point_law = ST_VENANT_KIRCHHOFF

@@ -126,6 +126,33 @@ def test_element_tangent_matches_central_differences(formulation, name, state):
     assert np.allclose(ev.ke[0], ev.ke[0].T, atol=1e-12 * scale)   # symmetric by construction
 
 
+@pytest.mark.parametrize("formulation", ["standard", "fbar"])
+@pytest.mark.parametrize("name", ["neo_hookean", "st_venant_kirchhoff"])
+def test_point_law_in_the_kernel_equals_the_material_array_path(formulation, name):
+    # Built-in elastic laws give S and A = F D F + I S in closed form inside the element
+    # kernel; the same law through Material.evaluate's (S, D) arrays (point_law = 0) must give
+    # the same ke and fe: two exact forms of one tangent, equal to rounding (~1e-15 of max |K|
+    # measured; 1e-12 leaves room). An inverted element is NaN on both paths.
+    mat = material(name, E=3.0, nu=0.42)
+    arrays = type("ArrayPath", (type(mat),), {"point_law": 0})(**mat.values)
+    X, cells = grid_mesh(3, 2, 2, size=(3.0, 2.0, 2.0))
+    rng = np.random.default_rng(7)
+    X = X + rng.uniform(-0.15, 0.15, X.shape)
+    u = 0.1 * rng.standard_normal(X.shape)
+    ev, ref = (Hex8Block(X, cells, m, formulation=formulation).evaluate(u, {}, 0.1, 0.0)
+               for m in (mat, arrays))
+    scale = np.abs(ref.ke).max()
+    assert np.abs(ev.ke - ref.ke).max() < 1e-12 * scale
+    assert np.abs(ev.fe - ref.fe).max() < 1e-12 * np.abs(ref.fe).max()
+    np.testing.assert_array_equal(ev.det_f_min, ref.det_f_min)
+    if name == "neo_hookean":
+        u_inv = np.zeros((8, 3))
+        u_inv[4:, 2] = -1.5                                                # top face below bottom
+        for m in (mat, arrays):
+            bad = Hex8Block(UNIT_CUBE, np.arange(8)[None], m, formulation=formulation)
+            assert np.isnan(bad.evaluate(u_inv, {}, 0.1, 0.0).ke).all()
+
+
 def _neo_hookean_energy(F: np.ndarray, lam: float, mu: float) -> np.ndarray:
     J = np.linalg.det(F)
     I1 = np.einsum("...iJ,...iJ->...", F, F)
