@@ -67,7 +67,9 @@ MUSCLE = "biceps"
 FIXED_FRACTION = 0.15          # proximal fraction of the humerus length that is clamped
 TIE_FACTOR = 1.5               # radius-ulna tie springs up to 1.5 element sizes apart
 FASCIA_FACTOR = 2.0            # biceps-humerus fascia springs up to 2 element sizes apart
-APONEUROSIS_FACTOR = 2.01      # tendon-attached biceps nodes tied to biceps nodes this near
+APONEUROSIS_FACTOR = 3.01      # the end slab of the biceps tied to its tendon: this many element sizes deep
+PROXIMAL_TENDON_MM = 90.0       # long head tendon, origin to musculotendinous junction (~9 cm)
+FOUNDATION_DISTANCE_MM = 1.0e4  # anchors of the biceps' transverse support springs
 LINK_FACTOR = 1.0e3            # hinge/tie stiffness = 1e3 x E x element size (docs/deck.md)
 START_DT = 0.25                # s: first increments while the activation starts from zero (the
                                # Hill update from a zero series stress fails to converge for
@@ -148,7 +150,10 @@ def arm_sets(mesh: Mesh, frame: ElbowFrame, where: str) -> dict[str, np.ndarray]
     shoulder = humerus[reach >= (1.0 - FIXED_FRACTION) * reach.max()]
     to_hand = np.linalg.norm(mesh.nodes[forearm] - np.asarray(frame.hand), axis=1)
     hand = forearm[[int(np.argmin(to_hand))]]
-    return {"humerus_nodes": humerus, "forearm": forearm, "shoulder": shoulder, "hand": hand}
+    sets = {"humerus_nodes": humerus, "forearm": forearm, "shoulder": shoulder, "hand": hand}
+    if MUSCLE in mesh.hex_sets:
+        sets["biceps_nodes"] = hex_set_nodes(mesh, (MUSCLE,), where)
+    return sets
 
 
 def tie_pairs(mesh: Mesh, a: str, b: str, max_gap_mm: float) -> np.ndarray:
@@ -164,23 +169,70 @@ def tie_pairs(mesh: Mesh, a: str, b: str, max_gap_mm: float) -> np.ndarray:
     return np.stack([nodes_a[keep], nodes_b[idx[keep]]], axis=1).astype(np.int64)
 
 
-def aponeurosis_pairs(mesh: Mesh, tendons: list[str], radius_mm: float) -> np.ndarray:
-    """(k, 2) node pairs (tendon-attached biceps node, other biceps node within ``radius_mm``)
-    that spread each tendon's pull over the muscle end it inserts into, as the aponeurosis does.
+def principal_axis(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Centroid (3,) and unit principal directions (3, 3) (rows, longest first) of points
+    ``x`` (m, 3) mm."""
+    centre = x.mean(axis=0)
+    return centre, np.linalg.svd(x - centre, full_matrices=False)[2]
 
-    Without them the proximal tendon's 8 trusses pulled the full muscle force (hundreds of N)
-    on 8 single nodes of a 0.45 MPa matrix, and the end elements there collapsed (det F 0.57,
-    then a fibre stretch <= 0) during the return at maximum activation."""
+
+def end_slab(mesh: Mesh, attached: np.ndarray, depth_mm: float) -> np.ndarray:
+    """Biceps node ids of the muscle end that holds the nodes ``attached``: those beyond them
+    along the muscle's principal axis, from ``depth_mm`` before the first of them to the
+    muscle's extreme (``attached`` included)."""
     muscle = np.unique(mesh.hexes[mesh.hex_sets[MUSCLE]])
-    attached = np.unique(np.concatenate([mesh.trusses[mesh.truss_sets[t]].ravel()
-                                         for t in tendons]))
-    attached = attached[np.isin(attached, muscle)]
-    others = np.setdiff1d(muscle, attached)
+    centre, axes = principal_axis(mesh.nodes[muscle])
+    s = (mesh.nodes[muscle] - centre) @ axes[0]                               # (m,)
+    s_att = (mesh.nodes[attached] - centre) @ axes[0]                         # (t,)
+    side = np.sign(s_att.mean()) or 1.0
+    return muscle[side * s >= (side * s_att).min() - depth_mm]
+
+
+def proximal_tendon(mesh: Mesh, area_mm2: float, modulus_mpa: float, length_mm: float,
+                    frame: ElbowFrame) -> dict:
+    """The long head's tendon as ground springs from every node of ``biceps_proximal_end`` to
+    one fixed point ``length_mm`` beyond the muscle's proximal end along its principal axis
+    (the supraglenoid tubercle of the scapula, outside the image, fixed with the clamped
+    humerus). Each spring is 1/n of a tendon of cross-section ``area_mm2``:
+    k = E A / (n L) N/mm."""
+    end = mesh.node_sets["biceps_proximal_end"]
+    centre, axes = principal_axis(mesh.nodes[mesh.node_sets["biceps_nodes"]])
+    out = axes[0] if (centre - np.asarray(frame.point)) @ axes[0] > 0 else -axes[0]
+    anchor = mesh.nodes[end].mean(axis=0) + length_mm * out                   # (3,)
+    return {"name": f"{MUSCLE}_tendon_proximal", "type": "ground",
+            "node_set": "biceps_proximal_end", "anchor": anchor.round(3).tolist(),
+            "stiffness": modulus_mpa * area_mm2 / (len(end) * length_mm)}
+
+
+def aponeurosis_pairs(mesh: Mesh, tendons: list[str], depth_mm: float) -> np.ndarray:
+    """(k, 2) node pairs (biceps end node, nearest node the tendon attaches to) that make each
+    tendon pull on the whole end of the muscle it inserts into, as the aponeurosis does: every
+    node of the tendon's :func:`end_slab` that the tendon does not reach is tied to the nearest
+    node it does. Tying only the neighbours of the attached nodes (round 2) left most fibres of
+    the 3-D biceps ending free inside the muscle, joined to the tendon through the matrix's
+    shear alone."""
+    muscle = np.unique(mesh.hexes[mesh.hex_sets[MUSCLE]])
     pairs = []
-    for a in attached:
-        d = np.linalg.norm(mesh.nodes[others] - mesh.nodes[a], axis=1)        # (m,)
-        pairs += [(a, b) for b in others[d < radius_mm]]
+    for tendon in tendons:
+        ends = np.unique(mesh.trusses[mesh.truss_sets[tendon]].ravel())
+        attached = muscle[np.isin(muscle, ends)]                              # (t,)
+        if not len(attached):
+            continue
+        slab = np.setdiff1d(end_slab(mesh, attached, depth_mm), attached)     # (k,)
+        d = np.linalg.norm(mesh.nodes[slab, None, :] - mesh.nodes[None, attached, :], axis=2)
+        pairs += zip(slab, attached[np.argmin(d, axis=1)])
     return np.array(pairs, dtype=np.int64).reshape(-1, 2)
+
+
+def foundation_springs(mesh: Mesh, stiffness: float) -> list[dict]:
+    """Two ground springs per biceps node, of ``stiffness`` N/mm each, to anchors 10 m away
+    across the muscle's principal axis: the tissue around the muscle (brachialis, fascia,
+    skin), which holds the belly in place across its line but lets it shorten and slide along
+    it (a spring 10 m long has no stiffness across its own line)."""
+    centre, axes = principal_axis(mesh.nodes[mesh.node_sets["biceps_nodes"]])
+    return [{"name": f"foundation_{k}", "type": "ground", "node_set": "biceps_nodes",
+             "anchor": (centre + FOUNDATION_DISTANCE_MM * axes[k]).round(3).tolist(),
+             "stiffness": stiffness} for k in (1, 2)]
 
 
 def capture_radius(mesh: Mesh, frame: ElbowFrame, bodies: dict[str, np.ndarray],
@@ -282,9 +334,10 @@ def hill_parameters(overrides: dict, hex3d: bool) -> dict:
 
 
 def build_deck(mesh: Mesh, frame: ElbowFrame, cfg, element_size_mm: float,
-               mesh_file: str = "mesh.vtu") -> dict:
+               mesh_file: str = "mesh.vtu", proximal_tendon_area_mm2: float = 0.0) -> dict:
     """The solver deck (docs/deck.md, version 1) of the arm experiment for the arm ``mesh``
-    (a :func:`submesh` carrying the node sets of :func:`arm_sets`)."""
+    (a :func:`submesh` carrying the node sets of :func:`arm_sets`; for ``hex3d`` also
+    ``biceps_proximal_end``, whose tendon has the cross-section ``proximal_tendon_area_mm2``)."""
     model, protocol = cfg.model, cfg.protocol
     curves, t_flex, t_end = protocol_curves(protocol, frame.imaged_angle_deg)
     k_link = LINK_FACTOR * model.bone.youngs_modulus_mpa * element_size_mm
@@ -343,10 +396,15 @@ def build_deck(mesh: Mesh, frame: ElbowFrame, cfg, element_size_mm: float,
                         "stiffness": e_e * element_size_mm})
     aponeurosis = aponeurosis_pairs(mesh, tendons, APONEUROSIS_FACTOR * element_size_mm) \
         if hex3d else np.zeros((0, 2))
-    if len(aponeurosis):
+    if hex3d:
+        matrix = hill_parameters(model.muscle.hill, hex3d)
         springs.append({"name": "aponeurosis", "type": "node_node",
                         "pairs": aponeurosis.tolist(),
-                        "stiffness": model.tendon.youngs_modulus_mpa * element_size_mm})
+                        "stiffness": matrix["bulk_modulus"] * element_size_mm})
+        springs.append(proximal_tendon(mesh, proximal_tendon_area_mm2,
+                                       model.tendon.youngs_modulus_mpa, PROXIMAL_TENDON_MM,
+                                       frame))
+        springs += foundation_springs(mesh, matrix["shear_modulus"] * element_size_mm)
     if springs:
         deck["springs"] = springs
     return deck
@@ -374,15 +432,29 @@ def model_stage(ctx) -> dict:
         raise InputError(f"the mesh has no {MUSCLE} tendon truss set (truss sets: "
                          f"{', '.join(sorted(mesh.truss_sets)) or 'none'})", where=where)
     bones = [b for b in (UPPER_ARM, *FOREARM_BONES) if b in mesh.hex_sets]
+    proximal_area = 0.0
     if hex3d:
-        arm = submesh(mesh, bones + [MUSCLE], tendons, sets)
+        distal = distal_truss_set(mesh, tendons, sets["forearm"])
+        proximal_area = float(sum(mesh.truss_data["area"][mesh.truss_sets[t]].sum()
+                                  for t in tendons if t != distal))
+        if not proximal_area > 0:
+            raise InputError(f"the mesh has no proximal {MUSCLE} tendon truss set to size the "
+                             f"tendon to the scapula (truss sets: {', '.join(tendons)})",
+                             where=where)
+        if f"{MUSCLE}_origin" not in mesh.node_sets:
+            raise InputError(f"the mesh has no node set {MUSCLE}_origin (the fibres' origin "
+                             "region) to attach the proximal tendon to", where=where)
+        sets["biceps_proximal_end"] = end_slab(mesh, mesh.node_sets[f"{MUSCLE}_origin"],
+                                               APONEUROSIS_FACTOR * cfg.mesh.element_size_mm)
+        arm = submesh(mesh, bones + [MUSCLE], [distal], sets)
     else:
         arm = hill_line(submesh(mesh, bones, [], sets), landmarks,
                         cfg.model.muscle.fibre_length_at_extension_mm,
                         muscle_volume_mm3(mesh, where) / cfg.model.muscle.optimal_fibre_length_mm,
                         where)
     trusses = sorted(arm.truss_sets)
-    deck = build_deck(arm, frame, cfg, cfg.mesh.element_size_mm)
+    deck = build_deck(arm, frame, cfg, cfg.mesh.element_size_mm,
+                      proximal_tendon_area_mm2=proximal_area)
     write_mesh(ctx.output("mesh.vtu"), arm)
     write_text(ctx.output("deck.yaml"),
                "# myomesh arm experiment deck (docs/deck.md); run: myomesh solve deck.yaml --out DIR\n"
@@ -396,7 +468,8 @@ def model_stage(ctx) -> dict:
             "capture_radius_mm": deck["joints"][0]["capture_radius"],
             "muscle_truss_length_mm": float(np.linalg.norm(np.diff(
                 arm.nodes[arm.trusses[arm.truss_sets[distal]]], axis=1), axis=-1).mean()),
-            "springs": {sp["name"]: len(sp["pairs"]) for sp in deck.get("springs", [])},
+            "springs": {sp["name"]: len(sp["pairs"]) if "pairs" in sp
+                        else len(arm.node_sets[sp["node_set"]]) for sp in deck.get("springs", [])},
             "nodes": arm.n_nodes, "hexes": arm.n_hexes, "trusses": arm.n_trusses,
             "shoulder_nodes": len(sets["shoulder"]), "forearm_nodes": len(sets["forearm"])}
     write_json(ctx.output("arm.json"), info)

@@ -1,13 +1,19 @@
 """Incremental–iterative Newton–Raphson with automatic time-step cut-back and state rollback.
 
 One **increment** t → t + Δt (:func:`newton_increment`) starts from the last converged
-displacement u_n. The first iteration is the consistent predictor: the increment Δu_c of the
-prescribed dofs c enters through the tangent, so that the whole body follows a prescribed
-motion instead of the constrained nodes alone jumping (which would invert their neighbours)
+displacement u_n (:func:`start`). The first iterate is the jump start: the constrained dofs c at
+their new values, the free ones at u_n, whose residual is exact, so a prescribed *rigid* motion
+(the rotated forearm) leaves the stiff links and the tendons it carries unstrained. (The
+consistent predictor linearises the motion instead: its error in a 10⁸ N/mm link rotated by
+2.5° made the first correction of the elbow model 10⁴ times its residual.) If the jump inverts
+an element or a material refuses it, the first iteration is the consistent predictor, in
+which the increment Δu_c enters through the tangent, so that the whole body follows the
+prescribed motion instead of the constrained nodes alone jumping
 
     K_ff(u_n) Δu_f = R_f(u_n) − K_fc(u_n) Δu_c,    R = f_ext(t + Δt) − f_int(u; t + Δt, Δt)
 
-(R_0 denotes this right-hand side; R(u_n) already holds the new activation and loads). Then,
+(R_0 denotes the first residual, or this right-hand side; R already holds the new activation
+and loads). Then,
 with the constrained dofs at their new values, Newton iterates on the free dofs f
 
     K_ff(u_k) Δu_k = R_f(u_k),   u_(k+1) = u_k + Δu_k
@@ -198,15 +204,21 @@ def line_search(assemble: Callable, u: np.ndarray, du: np.ndarray, r: np.ndarray
 
     s = 1 is kept when |g(1)| ≤ LS_TOL |g(0)| and no element inverts (always near the solution,
     where g(1) is quadratically small, so the convergence rate is untouched); otherwise s moves
-    to the secant root s g(0) / (g(0) − g(s)) (halved if an element inverted or g grew), at most
-    LS_MAX times.
+    to the secant root s g(0) / (g(0) − g(s)) (halved if an element inverted, a material refused
+    the iterate, or g grew), at most LS_MAX times.
     """
     g0 = float(du @ r)
     s = 1.0
     for attempt in range(LS_MAX + 1):
         u_try = u.copy()  # (3n,)
         u_try[free] += s * du
-        out = assemble(u_try, states, dt)
+        try:
+            out = assemble(u_try, states, dt)
+        except EVALUATION_ERRORS:       # a material refused u + s du (e.g. an inverted point)
+            if not enabled or attempt == LS_MAX:
+                raise
+            s *= 0.5
+            continue
         if not enabled or attempt == LS_MAX:
             return s, out
         g = float(du @ (f_ext - out[1])[free])

@@ -133,14 +133,32 @@ def test_protocol_curves():
     assert curves["activation"] == [[0.0, 0.0], [2.0, 0.8], [23.0, 0.8]]
 
 
-def test_aponeurosis_ties_the_tendon_node_to_its_neighbours_within_the_radius():
-    """The toy biceps is a 2 x 2 x 10 block of 5 mm hexes and its distal tendon starts at a
-    corner node. Within 10.05 mm of a corner lie the grid offsets (i, j, k) in {0, 1, 2}^3 with
-    0 < i^2 + j^2 + k^2 <= 4: three (1,0,0), three (2,0,0), three (1,1,0) and one (1,1,1) = 10."""
+def test_aponeurosis_ties_the_whole_muscle_end_to_the_tendon():
+    """The toy biceps is a 2 x 2 x 10 block of 5 mm hexes along z (z = 20 .. 70) and its distal
+    tendon starts at a corner node at z = 20. The end slab 5.05 mm deep holds the 3 x 3 nodes of
+    the layers z = 20 and z = 25: 18 nodes, the corner itself excluded, each tied to the
+    corner, the only attached node."""
     mesh = toy_arm()
-    pairs = arm.aponeurosis_pairs(mesh, ["biceps_tendon_distal"], 10.05)
+    pairs = arm.aponeurosis_pairs(mesh, ["biceps_tendon_distal"], 5.05)
     corner = mesh.trusses[0, 0]
-    assert len(pairs) == 10 and np.all(pairs[:, 0] == corner)
-    gaps = np.linalg.norm(mesh.nodes[pairs[:, 1]] - mesh.nodes[corner], axis=1)
-    assert np.all((gaps > 0) & (gaps < 10.05))
-    assert np.isin(pairs[:, 1], np.unique(mesh.hexes[mesh.hex_sets["biceps"]])).all()
+    assert len(pairs) == 17 and np.all(pairs[:, 1] == corner)
+    assert corner not in pairs[:, 0] and len(np.unique(pairs[:, 0])) == 17
+    assert np.all(mesh.nodes[pairs[:, 0], 2] <= 25.0 + 1e-9)
+    assert np.isin(pairs[:, 0], np.unique(mesh.hexes[mesh.hex_sets["biceps"]])).all()
+
+
+def test_foundation_springs_hold_the_belly_across_its_axis_only():
+    """Two ground springs per biceps node, anchored 10 m away in the two directions normal to
+    the muscle's principal axis (z for the toy biceps): a node moving along z changes their
+    length by (dz)^2 / 2e4 mm, i.e. they do not resist it to first order."""
+    mesh = toy_arm()
+    mesh.node_sets["biceps_nodes"] = np.unique(mesh.hexes[mesh.hex_sets["biceps"]])
+    springs = arm.foundation_springs(mesh, 0.5)
+    assert [sp["node_set"] for sp in springs] == ["biceps_nodes", "biceps_nodes"]
+    centre = mesh.nodes[mesh.node_sets["biceps_nodes"]].mean(axis=0)
+    directions = [(np.asarray(sp["anchor"]) - centre) / arm.FOUNDATION_DISTANCE_MM
+                  for sp in springs]
+    for d in directions:
+        assert np.linalg.norm(d) == pytest.approx(1.0, abs=1e-6) and abs(d[2]) < 1e-6
+    assert abs(directions[0] @ directions[1]) < 1e-6
+    assert all(sp["stiffness"] == 0.5 for sp in springs)

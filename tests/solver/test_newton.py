@@ -133,3 +133,50 @@ def test_dt_grows_after_easy_increments_and_lands_on_step_end(tmp_path):
     dts = np.diff(np.concatenate([[0.0], result.times]))
     assert dts[0] == pytest.approx(0.1) and dts[1] == pytest.approx(0.15)   # growth 1.5
     assert dts.max() <= 0.4 + 1e-12 and result.times[-1] == pytest.approx(1.0)
+
+
+def test_prescribed_rigid_rotation_through_stiff_springs_converges_at_once(tmp_path):
+    """A cube rotated rigidly by 30 deg about an axis through p (all its nodes prescribed) and
+    a free node at p tied to its 8 corners by 1e8 N/mm springs. The exact answer leaves the
+    node at p with no spring stretched. The jump start's residual is exactly that state's, so
+    one iteration confirms it; the consistent predictor would move the node off p by the
+    linearised rotation (~0.5 mm here, ~5e7 N of spurious spring force) and iterate."""
+    from myomesh.mesh import Mesh
+    cube = box_mesh((1, 1, 1), (1.0, 1.0, 1.0))
+    p = np.array([3.0, 0.5, 0.5])
+    mesh = Mesh(nodes=np.vstack([cube.nodes, p]), hexes=cube.hexes,
+                node_sets={"cube": np.arange(8), "pivot": np.array([8])},
+                hex_sets={"all": np.arange(1)})
+    model = Model(mesh)
+    model.add_material("stiff", "neo_hookean", {"E": 1e4, "nu": 0.3})
+    model.add_block("cube", "stiff", hex_set="all", formulation="standard")
+    model.add_springs("ties", np.array([[a, 8] for a in range(8)]), 1e8)
+    model.add_curve("ramp", [[0, 0], [1, 1]])
+    model.rotate("cube", point=p, axis=[0, 0, 1], angle=30.0, curve="ramp")
+    model.add_step("turn", t_end=1.0, dt=1.0)
+    result = solve(model, tmp_path / "out", progress=False)
+    assert result.iterations.tolist() == [1]
+    assert np.abs(result.displacement[8]).max() < 1e-9
+
+
+def test_line_search_backs_off_an_iterate_a_material_refuses():
+    """With the line search on, a correction whose full step a material refuses (as the Hill
+    law refuses a fibre stretch <= 0) is halved until it is accepted; with it off the refusal
+    propagates (the increment fails and is cut back)."""
+    from myomesh.errors import SolverError
+    from solver.newton import line_search
+    free = np.arange(2)
+    seen = []
+
+    def assemble(u, states, dt):
+        seen.append(float(u[0]))
+        if u[0] > 0.6:
+            raise SolverError("fibre stretch must be > 0")
+        return None, np.zeros(2), [], [np.ones(1)]
+
+    s, _ = line_search(assemble, np.zeros(2), np.array([1.0, 0.0]), np.array([1.0, 0.0]),
+                       free, np.zeros(2), [], 0.1, True)
+    assert s == 0.5 and seen[:2] == [1.0, 0.5]
+    with pytest.raises(SolverError):
+        line_search(assemble, np.zeros(2), np.array([1.0, 0.0]), np.array([1.0, 0.0]),
+                    free, np.zeros(2), [], 0.1, False)
