@@ -10,9 +10,9 @@ the peak resident memory, ``ru_maxrss``, belongs to that case alone) with
   (``intorder=3``), the peer; at 1e4 elements the two stiffness matrices (ours: St
   Venant-Kirchhoff at u = 0, standard) are compared entry by entry to show it is the same work;
 - two Newton iterations of the clamped F-bar block (:func:`run_newton_iterations`): assembly +
-  SA-AMG setup + CG (``solver.amg.ReusableAMG``, rigid-body modes), then assembly at a deformed
-  state + CG reusing that hierarchy; also the round-1 one-shot ``linalg`` AMG solve, and
-  SuperLU at 1e4;
+  reduction to the free dofs (``K[free][:, free]``, as the Newton driver does) + SA-AMG setup +
+  CG (``solver.amg.ReusableAMG``, rigid-body modes), then the same at a deformed state with CG
+  reusing that hierarchy (what every later iteration of an analysis does); SuperLU at 1e4;
 - the SuperLU / AMG crossover on small blocks, which sets ``solver.linalg.AUTO_DIRECT_MAX_DOFS``.
 
 The machine (2 cores, 24 GB) is shared by seven engineers while this runs: wall times are
@@ -130,14 +130,16 @@ def run_newton_iterations(X, cells, material, u) -> dict:
     amg = None
     for label, v in (("newton_fresh", np.zeros_like(X)), ("newton_reused", u)):
         (K, _, _, _), w_asm, c_asm = timed(lambda: asm.assemble(v, [{}], 1.0, [0.0]))
-        free, K_ff, rhs = clamped_system(K, X)
+        (free, K_ff, rhs), w_red, c_red = timed(lambda: clamped_system(K, X))
         del K
         if amg is None:
             amg = ReusableAMG(linalg.rigid_body_modes(X, free))
         x, w, c = timed(lambda: amg.solve(K_ff, rhs))
-        out[label] = {"assembly_wall_s": w_asm, "assembly_cpu_s": c_asm, "solve_wall_s": w,
+        out[label] = {"assembly_wall_s": w_asm, "assembly_cpu_s": c_asm,
+                      "reduce_wall_s": w_red, "reduce_cpu_s": c_red, "solve_wall_s": w,
                       "solve_cpu_s": c, "cg_iterations": amg.last_iterations,
-                      "hierarchy_builds": amg.builds, "wall_s": w_asm + w, "cpu_s": c_asm + c,
+                      "hierarchy_builds": amg.builds, "wall_s": w_asm + w_red + w,
+                      "cpu_s": c_asm + c_red + c,
                       "residual": float(np.linalg.norm(K_ff @ x - rhs) / np.linalg.norm(rhs))}
         del K_ff
     return out
@@ -253,7 +255,8 @@ def print_table(results: dict) -> None:
             if label in case:
                 it = case[label]
                 print(f"      {label}: {it['cpu_s']:.2f} s CPU ({it['wall_s']:.2f} s wall) = "
-                      f"assembly {it['assembly_cpu_s']:.2f} + solve {it['solve_cpu_s']:.2f} "
+                      f"assembly {it['assembly_cpu_s']:.2f} + reduce {it['reduce_cpu_s']:.2f} "
+                      f"+ solve {it['solve_cpu_s']:.2f} "
                       f"({it['cg_iterations']} CG iterations); peak RSS "
                       f"{case['peak_rss_gb']:.2f} GB")
         if "max_rel_diff_vs_ours" in case.get("peer", {}):

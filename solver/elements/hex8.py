@@ -131,7 +131,7 @@ def modified_gradients(G, W, u, cells, e0, fbar, Fb, det_min):
             dmin = np.inf
             for q in range(8):
                 dmin = min(dmin, Jq[q])
-                theta = (Jbar / Jq[q]) ** (1.0 / 3.0) if fbar else 1.0
+                theta = np.cbrt(Jbar / Jq[q]) if fbar else 1.0
                 for i in range(3):
                     for I in range(3):
                         Fb[c, q, i, I] = theta * Fq[q, i, I]
@@ -190,6 +190,7 @@ def element_tangents(G, W, u, cells, e0, n_c, fbar, law, lam, mu, S, D, ke, fe, 
         Mm = np.empty((3, 3))                                              # (3,3) i J  A:Fbar + P
         R = np.empty((3, 3))                                               # (3,3) i J
         Q = np.empty((3, 3))                                               # (3,3) i J
+        Z = np.empty((3, 3))                                               # (3,3) i J
         Y = np.empty((3, 3, 3, 3))                                         # (3,3,3,3) i J K L
         GT = np.empty((3, 8))                                              # (3,8) L b
         U = np.empty((3, 2, 3, 3, 4))                                      # (3,2,3,3,4) J h i k b4
@@ -212,7 +213,7 @@ def element_tangents(G, W, u, cells, e0, n_c, fbar, law, lam, mu, S, D, ke, fe, 
                 # Fbar, S and A = Fbar D Fbar + I S at every point first
                 dmin = min(dmin, Jq[q])
                 if fbar:
-                    th[q] = (Jbar / Jq[q]) ** (1.0 / 3.0)
+                    th[q] = np.cbrt(Jbar / Jq[q])
                 for i in range(3):
                     for I in range(3):
                         Fbq[q, i, I] = th[q] * Fq[q, i, I]
@@ -277,13 +278,16 @@ def element_tangents(G, W, u, cells, e0, n_c, fbar, law, lam, mu, S, D, ke, fe, 
                     gam = hh / 9.0 + S3 * omega
                     bet = w * s / 3.0 - S3 * omega
                     Hq = H[q]                                              # (3,3) i J
+                    for i in range(3):
+                        for J_ in range(3):
+                            Z[i, J_] = cm * Mm[i, J_] + 0.5 * gam * Hq[i, J_]
+                    # At = t2w A + cm (H (x) Mm + Mm (x) H) + gam H (x) H + bet H_kJ H_iL
                     for r in range(9):
                         i, J_ = r // 3, r % 3
                         for col in range(r, 9):
                             kk, L = col // 3, col % 3
-                            v = (t2w * A[r, col]
-                                 + cm * (Hq[i, J_] * Mm[kk, L] + Mm[i, J_] * Hq[kk, L])
-                                 + gam * Hq[i, J_] * Hq[kk, L] + bet * Hq[kk, J_] * Hq[i, L])
+                            v = (t2w * A[r, col] + Hq[i, J_] * Z[kk, L] + Z[i, J_] * Hq[kk, L]
+                                 + bet * Hq[kk, J_] * Hq[i, L])
                             A[r, col] = v
                             A[col, r] = v
                     for i in range(3):
