@@ -324,7 +324,7 @@ HILL_DEFAULTS = {"phi": 0.9, "E_E": 0.05,
 
 # The 3-D biceps' connective matrix (hill_muscle, solver/materials/muscle_matrix.py): shear
 # and volume only; along the fibres the hexes carry the 1-D law with the truss's E_E.
-HEX_MATRIX_DEFAULTS = {"shear_modulus": 0.015, "bulk_modulus": 15.0}
+HEX_MATRIX_DEFAULTS = {"shear_modulus": 0.15, "bulk_modulus": 15.0, "passive_modulus": 0.45}
 
 
 def hill_parameters(overrides: dict, hex3d: bool) -> dict:

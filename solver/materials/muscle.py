@@ -24,11 +24,15 @@ with ``dP_f/dlam_p`` the consistent Hill tangent of eqs. (12)-(13).
 
 3-D ``hill_muscle`` (eqs. 10, 13, 14 in a total-Lagrangian setting)::
 
-    S = S_m(C; a0) + (P / lam_f) a0 (x) a0
-    D = D_m + (dP/dlam_f / lam_f^2 - P / lam_f^3) a0 (x) a0 (x) a0 (x) a0
+    S = S_m(C; a0) + ((P + P_t) / lam_f) a0 (x) a0
+    D = D_m + ((dP + dP_t)/dlam_f / lam_f^2 - (P + P_t) / lam_f^3) a0 (x) a0 (x) a0 (x) a0
 
-so along the fibres the solid carries exactly the 1-D law of ``hill_truss`` (a uniaxial test
-with free lateral faces reproduces it). ``S_m, D_m`` is the connective matrix of
+so along the fibres the solid carries the 1-D law of ``hill_truss`` (a uniaxial test with free
+lateral faces reproduces it exactly) plus ``P_t``, a passive fibre stress in tension only
+(:func:`passive_tension`, modulus ``passive_modulus``, default 0): titin and the crimped
+collagen of the endomysium resist a stretched fibre, not a shortened one. It also keeps the
+fibres stable where they lengthen on the descending limb of Gordon's curve, whose slope
+(about -1.5 sigma0 per unit stretch) a 3-D body would otherwise localise on. ``S_m, D_m`` is the connective matrix of
 :mod:`solver.materials.muscle_matrix`: shear modulus ``shear_modulus`` across and along the
 fibres and bulk modulus ``bulk_modulus``, with no stiffness against a uniform fibre stretch.
 The paper gives the transverse directions the modulus E_E; a continuum at large strain needs a
@@ -54,6 +58,8 @@ from solver.materials.base import ErrorFactory, Material, Param, PointContext, r
 from solver.materials.muscle_matrix import matrix_response
 from solver.materials.hill import (DEFAULT_GORDON, HillMuscle, hill_update, total_fibre_stress,
                                    total_fibre_tangent)
+
+PASSIVE_TOE = 0.05   # fibre strain where the passive fibre stress of hill_muscle turns linear
 
 HILL_PARAMS = (
     Param("phi", "1", "active volume fraction phi (eq. 10)", minimum=0.0, maximum=1.0),
@@ -148,6 +154,24 @@ class HillMaterial(Material):
         return up, {"sigma_s": up.sigma_s, "lam_p": lam_p}
 
 
+def passive_tension(lam_f: np.ndarray, modulus: float) -> tuple[np.ndarray, np.ndarray]:
+    """Passive fibre stress ``P_t`` (P,) MPa and ``dP_t/dlam_f`` (P,) for fibre stretch
+    ``lam_f`` (P,) from the imaged posture: zero in fibre compression, a quadratic toe up to
+    ``PASSIVE_TOE`` strain, then linear with ``modulus`` (C1 at both ends)::
+
+        P_t = 0                                          lam_f <= 1
+        P_t = modulus (lam_f - 1)^2 / (2 e_t)            1 < lam_f <= 1 + e_t
+        P_t = modulus (lam_f - 1 - e_t / 2)              lam_f > 1 + e_t
+    """
+    e = np.asarray(lam_f, dtype=np.float64) - 1.0                          # (P,)
+    toe = (e > 0) & (e <= PASSIVE_TOE)
+    lin = e > PASSIVE_TOE
+    P = np.where(toe, modulus * e**2 / (2 * PASSIVE_TOE),
+                 np.where(lin, modulus * (e - PASSIVE_TOE / 2), 0.0))      # (P,)
+    dP = np.where(toe, modulus * e / PASSIVE_TOE, np.where(lin, modulus, 0.0))  # (P,)
+    return P, dP
+
+
 def fibre_stretch(F: np.ndarray, a0: np.ndarray) -> np.ndarray:
     """``sqrt(a0.C.a0) = |F a0|`` (P,) for ``F`` (P,3,3), ``a0`` (P,3)."""
     return np.linalg.norm(np.einsum("piJ,pJ->pi", F, a0), axis=1)          # (P,)
@@ -165,12 +189,15 @@ class HillMuscleSolid(HillMaterial):
               "along the fibres", positive=True),
         Param("bulk_modulus", "MPa", "bulk modulus of the muscle (nearly incompressible: "
               "many times the fibre stress)", positive=True),
+        Param("passive_modulus", "MPa", "modulus of the passive fibre stress, in fibre "
+              "tension only (titin, crimped collagen)", default=0.0, minimum=0.0),
     )
 
     def __init__(self, **values: Any):
         super().__init__(**values)
         self.mu = values["shear_modulus"]
         self.bulk = values["bulk_modulus"]
+        self.passive = values["passive_modulus"]
 
     def _fibre(self, ctx: PointContext) -> np.ndarray:
         if ctx.fibre is None:
@@ -186,8 +213,9 @@ class HillMuscleSolid(HillMaterial):
         up, new_state = self.update(lam_p, state, ctx)
         S, D = matrix_response(F, a0, self.mu, self.bulk)                  # (P,3,3), (P,3,3,3,3)
         aa = np.einsum("pI,pJ->pIJ", a0, a0)                               # (P,3,3)
-        P = total_fibre_stress(self.muscle, lam_f, up.stress_active)[0]    # (P,)
-        dP = total_fibre_tangent(self.muscle, self.prestretch * up.dstress_active_dlam)  # (P,)
+        P_t, dP_t = passive_tension(lam_f, self.passive)                   # (P,), (P,)
+        P = total_fibre_stress(self.muscle, lam_f, up.stress_active)[0] + P_t  # (P,)
+        dP = total_fibre_tangent(self.muscle, self.prestretch * up.dstress_active_dlam) + dP_t
         S += (P / lam_f)[:, None, None] * aa
         d_ff = dP / lam_f**2 - P / lam_f**3                                # (P,)
         D += d_ff[:, None, None, None, None] * np.einsum("pIJ,pKL->pIJKL", aa, aa)
@@ -198,7 +226,8 @@ class HillMuscleSolid(HillMaterial):
         a0 = self._fibre(ctx)                                              # (P,3)
         lam_f = fibre_stretch(F, a0)                                       # (P,)
         S, _ = matrix_response(F, a0, self.mu, self.bulk)                  # (P,3,3)
-        P = total_fibre_stress(self.muscle, lam_f, self.series_sum(state, ctx))[0]  # (P,)
+        P = (total_fibre_stress(self.muscle, lam_f, self.series_sum(state, ctx))[0]
+             + passive_tension(lam_f, self.passive)[0])                    # (P,)
         return S + (P / lam_f)[:, None, None] * np.einsum("pI,pJ->pIJ", a0, a0)
 
     def point_outputs(self, F: np.ndarray, state: dict, ctx: PointContext) -> dict:

@@ -142,6 +142,44 @@ def test_isometric_tetanus_single_element_reaches_sigma0_times_phi():
     assert active == pytest.approx(0.8 * 0.3, rel=1e-3)
 
 
+@pytest.mark.parametrize("stretch", [0.9, 1.03, 1.1])
+def test_passive_fibre_tension_uniaxial_closed_form(stretch):
+    """Zero activation, one element stretched along its fibre with the lateral faces free:
+    the reaction per reference area is the 1-D law (1 - phi) E_E (l - 1) plus the passive
+    tension, 0 in compression, m e^2 / (2 e_t) in the toe (e = l - 1 <= e_t = 0.05) and
+    m (e - e_t / 2) beyond. The matrix holds nothing at this state (J = 1, equal lateral
+    contraction); Newton to 1e-11 N."""
+    m = 0.3
+    block = Hex8Block(UNIT_CUBE, np.arange(8)[None], muscle(passive_modulus=m),
+                      fibre=[[1.0, 0, 0]])
+    left, right = [0, 3, 4, 7], [1, 2, 5, 6]
+    fixed = {3 * n for n in left + right} | {1, 2, 3 * 3 + 2, 3 * 4 + 1}
+    free = np.array(sorted(set(range(24)) - fixed))
+    u = np.zeros((8, 3))
+    u[right, 0] = stretch - 1.0
+    u, _, _ = newton_solve([block], 8, u, free, dt=0.01, activations=[0.0])
+    fe = block.evaluate(u, block.initial_state(), 0.01, 0.0).fe[0].reshape(8, 3)
+    force = fe[right, 0].sum()
+    e = stretch - 1.0
+    tension = 0.0 if e <= 0 else m * e**2 / 0.1 if e <= 0.05 else m * (e - 0.025)
+    assert force == pytest.approx((1 - 0.8) * 0.02 * e + tension, rel=1e-9, abs=1e-12)
+
+
+@pytest.mark.parametrize("formulation", ["fbar", "standard"])
+def test_passive_fibre_tension_element_tangent_matches_central_differences(formulation):
+    # Stretches across the toe (e in ~[-0.05, 0.15] over the Gauss points) and activation.
+    rng = np.random.default_rng(7)
+    Xe = distorted_hex(seed=4, amount=0.1)
+    block = Hex8Block(Xe, np.arange(8)[None], muscle(passive_modulus=0.3),
+                      fibre=[[1.0, 0.2, 0.1]], formulation=formulation)
+    u = 0.03 * rng.standard_normal((8, 3))
+    u[:, 0] += 0.08 * Xe[:, 0]
+    state = block.initial_state()
+    ev = block.evaluate(u, state, 0.01, 0.5)
+    K_fd = fd_tangent(block, u, state, 0.01, 0.5)
+    assert np.abs(ev.ke[0] - K_fd).max() < 1e-5 * np.abs(ev.ke[0]).max()
+
+
 def test_mesh_fractions_are_reordered_by_type_name_and_checked():
     fr = np.array([[0.25, 0.75]])                                          # mesh order: fast, slow
     block = Hex8Block(UNIT_CUBE, np.arange(8)[None], muscle(), fibre=[[1.0, 0, 0]],
