@@ -21,9 +21,13 @@ skips the Gauss-Seidel relaxation of the 6 rigid-body modes (they are exact near
 vectors already), one Jacobi sweep smooths the prolongator, and the V-cycle relaxes with one
 forward Gauss-Seidel sweep before and one backward sweep after the coarse correction (a
 symmetric preconditioner, as CG needs, at half the cost of pyamg's default symmetric sweeps).
-Measured (1 core, loaded machine, CPU s): CSR with the default options 10.7 s setup + 7.9 s
-CG (15 iterations); BSR + the options here 4.0 s setup + 7.1 s CG (17 iterations).
-Units follow ``K``.
+The coarsest level (about 1,300 dofs at 1e5 elements) is factorised by dense Cholesky when
+the hierarchy is built (the SVD pseudo-inverse, pyamg's default, took 2.2 s there on the first
+V-cycle; it remains the fallback for a coarsest level that is not positive definite). CG also
+runs on the BSR matrix (half the cost of a CSR product); :func:`node_blocked` copies a
+node-blocked CSR matrix into BSR in one pass. Measured (1 core, loaded machine, CPU s): CSR with
+pyamg's default options 10.7 s setup + 7.9 s CG (15 iterations); BSR + the options here 4.9 s
+setup + 4.5 s CG (17 iterations), ``docs/solver.md``. Units follow ``K``.
 """
 
 from __future__ import annotations

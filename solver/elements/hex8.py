@@ -42,10 +42,29 @@ Formulations (``formulation=``):
   ``m_ai = ((A:Fbar) G_a)_i``, ``s = Fbar:Pbar``, ``c = Fbar:A:Fbar``. For ``standard``:
   ``theta = 1``, ``h = 0``.
 
+Kernel. Each term above is ``G_aJ X_iJkL G_bL`` at a point, or a per-element product of
+``gbar``. With ``H = F^-T`` (so ``g_ai = G_aJ H_iJ``), ``Mm = A:Fbar + Pbar``
+(``m_ai + p_ai = G_aJ Mm_iJ``) and ``h = (gbar - g) / 3`` expanded, one Gauss point
+contributes ``K_ab,ik = G_aJ At_iJkL G_bL`` with the effective (major-symmetric) tensor::
+
+    At = theta^2 w A - (theta w / 3)(H (x) Mm + Mm (x) H) + (hh / 9 + S3 omega) H (x) H
+         + (w s / 3 - S3 omega) H_kJ H_iL,        hh = (c + s) w,  S3 = sum_q w_q s_q / 3
+
+and the element adds ``gbar (x) V + V (x) gbar + (sum_q hh / 9 - S3) gbar (x) gbar`` with
+``V_ai = sum_q G_aJ (theta w Mm_iJ / 3 - hh H_iJ / 9)``; the residual is ``f_ai = sum_q G_aJ
+(theta w Pbar_iJ - w s H_iJ / 3) + S3 gbar_ai``. So F-bar costs one 9x9 update per point more
+than ``standard``, not 24x24 ones. The contractions run as ``U_iJkb = At_iJkL G_bL`` then
+``K_aikb += G_aJ U_iJkb`` with the node index b innermost and contiguous (AVX2 FMAs, compiled
+with ``fastmath={"contract"}``: fused multiply-adds only, no reassociation), on the half
+blocks ``b // 4`` that hold the pairs ``b >= a``; ``ke`` is written from those pairs and
+mirrored (exactly symmetric). Stateless built-in laws (:mod:`solver.materials.elastic`) give
+S and ``A`` in closed form inside the kernel (``point_law``), so D never goes through memory;
+other materials return (S, D) arrays from ``Material.evaluate``.
+
 Materials are evaluated at ``Fbar`` (so they see the modified gradient); ``det_f_min`` reports
 ``min_q J_q`` per element, and an element with ``det_f_min <= 0`` returns NaN in ``ke``/``fe``:
-the Newton driver must cut the step back. Elements are processed in chunks so that the
-``(P,3,3,3,3)`` material tangents stay small. Total Lagrangian: the reference gradients
+the Newton driver must cut the step back. On the array path elements are processed in chunks
+so that the ``(P,3,3,3,3)`` material tangents stay small. Total Lagrangian: the reference gradients
 ``G`` (E,8,8,3) and weights ``w_q det J0`` (E,8) are computed once per block
 (:func:`reference_setup`, 1.5 kB per element) and read by every evaluation.
 """
@@ -170,11 +189,10 @@ def element_tangents(G, W, u, cells, e0, n_c, fbar, law, lam, mu, S, D, ke, fe, 
     :func:`solver.materials.elastic.elastic_point_tangent` (Lame ``lam``, ``mu`` MPa) gives S
     and the first elasticity tensor A here, at each Gauss point, and ``S``, ``D`` are not read.
 
-    Every Gauss-point term of the tangent has the form ``G_aJ X_iJkL G_bL``, so each point
-    adds ``K_ab,ik = G_aJ At_iJkL G_bL`` with one effective 9x9 tensor ``At`` (see "Kernel"
-    in the module docstring); the two contractions run over all node pairs with the node
-    index b innermost and contiguous (``U`` (3,3,3,8) i J k b, ``K`` (8,3,3,8) a i k b), which
-    LLVM turns into AVX2 FMAs. F-bar's ``gbar`` terms are added once per element."""
+    Each point adds ``K_ab,ik = G_aJ At_iJkL G_bL`` with one effective 9x9 tensor ``At``
+    ("Kernel" in the module docstring), contracted with the node index b innermost and
+    contiguous (``U`` (3,2,3,3,4) J h i k b4, ``K`` (8,2,3,3,4) a h i k b4, b = 4 h + b4):
+    AVX2 FMAs. F-bar's ``gbar`` terms are added once per element."""
     for blk in prange((n_c + THREAD_BLOCK - 1) // THREAD_BLOCK):
         ue = np.empty((8, 3))                                              # (8,3) a i
         Fq = np.empty((8, 3, 3))                                           # (8,3,3) q i J

@@ -142,34 +142,36 @@ def elastic_point_tangent(law, lam, mu, F, S, A, C, Ci):
     so that D is neither built nor stored for these laws; NaN where det F <= 0."""
     if law == NEO_HOOKEAN:
         c2 = neo_hookean_stress(F, lam, mu, S, C, Ci)
-        for i in range(3):                                                 # C <- H = F Ci
+        for i in range(3):
             for J in range(3):
-                C[i, J] = F[i, 0] * Ci[0, J] + F[i, 1] * Ci[1, J] + F[i, 2] * Ci[2, J]
-        for r in range(9):
-            i, J = r // 3, r % 3
-            for col in range(r, 9):
-                k, L = col // 3, col % 3
-                v = lam * C[i, J] * C[k, L] + c2 * C[i, L] * C[k, J]
-                if i == k:
-                    v += c2 * Ci[J, L] + S[J, L]
-                A[r, col] = v
-                A[col, r] = v
+                C[i, J] = F[i, 0] * Ci[0, J] + F[i, 1] * Ci[1, J] + F[i, 2] * Ci[2, J]   # H
+        for J in range(3):
+            for L in range(3):
+                Ci[J, L] = c2 * Ci[J, L] + S[J, L]
+        _isotropic_push_forward(C, lam, c2, C, 0.0, Ci, A)
     else:
         svk_stress(F, lam, mu, S)
-        for i in range(3):                                                 # C <- F F^T
+        for i in range(3):
             for k in range(3):
-                C[i, k] = F[i, 0] * F[k, 0] + F[i, 1] * F[k, 1] + F[i, 2] * F[k, 2]
-        for r in range(9):
-            i, J = r // 3, r % 3
-            for col in range(r, 9):
-                k, L = col // 3, col % 3
-                v = lam * F[i, J] * F[k, L] + mu * F[i, L] * F[k, J]
-                if J == L:
-                    v += mu * C[i, k]
-                if i == k:
-                    v += S[J, L]
-                A[r, col] = v
-                A[col, r] = v
+                C[i, k] = F[i, 0] * F[k, 0] + F[i, 1] * F[k, 1] + F[i, 2] * F[k, 2]   # F F^T
+        _isotropic_push_forward(F, lam, mu, C, mu, S, A)
+
+
+@njit(cache=True, fastmath=False, inline="always")
+def _isotropic_push_forward(X, lam, c, Y, y, Z, A):
+    """``A_iJkL = lam X_iJ X_kL + c X_iL X_kJ + y delta_JL Y_ik + delta_ik Z_JL`` (9,9), the
+    form both laws' first elasticity tensors take; X, Y, Z (3,3)."""
+    for r in range(9):
+        i, J = r // 3, r % 3
+        for col in range(r, 9):
+            k, L = col // 3, col % 3
+            v = lam * X[i, J] * X[k, L] + c * X[i, L] * X[k, J]
+            if J == L:
+                v += y * Y[i, k]
+            if i == k:
+                v += Z[J, L]
+            A[r, col] = v
+            A[col, r] = v
 
 
 class IsotropicElastic(Material):
