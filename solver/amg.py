@@ -23,11 +23,11 @@ forward Gauss-Seidel sweep before and one backward sweep after the coarse correc
 symmetric preconditioner, as CG needs, at half the cost of pyamg's default symmetric sweeps).
 The coarsest level (about 1,300 dofs at 1e5 elements) is factorised by dense Cholesky when
 the hierarchy is built (the SVD pseudo-inverse, pyamg's default, took 2.2 s there on the first
-V-cycle; it remains the fallback for a coarsest level that is not positive definite). CG also
-runs on the BSR matrix (half the cost of a CSR product); :func:`node_blocked` copies a
+V-cycle; it remains the fallback for a coarsest level that is not positive definite). The
+finest level relaxes on the CSR matrix (see :func:`build_hierarchy`); :func:`node_blocked` copies a
 node-blocked CSR matrix into BSR in one pass. Measured (1 core, loaded machine, CPU s): CSR with
 pyamg's default options 10.7 s setup + 7.9 s CG (15 iterations); BSR + the options here 4.9 s
-setup + 4.5 s CG (17 iterations), ``docs/solver.md``. Units follow ``K``.
+setup + 4.6 s CG (17 iterations), ``docs/solver.md``. Units follow ``K``.
 """
 
 from __future__ import annotations
@@ -95,13 +95,20 @@ def node_blocked(K: sp.spmatrix) -> sp.spmatrix:
 
 
 def build_hierarchy(K: sp.spmatrix, B: np.ndarray | None):
-    """pyamg SA hierarchy of ``K`` (f,f), BSR or CSR, with near-null space ``B`` (f,k) or
-    None. The coarsest level is factorised here (dense Cholesky; the SVD pseudo-inverse if
-    that level is not positive definite)."""
+    """pyamg SA hierarchy of ``K`` (f,f) with near-null space ``B`` (f,k) or None, set up on
+    the node-blocked (BSR) matrix. The finest level then relaxes with point Gauss-Seidel on the
+    CSR ``K`` (pyamg's BSR block sweep cost 0.067 s against 0.027 s for a CSR product at 311k
+    dofs; CG needed the same 17 iterations, each 10 % cheaper). The coarsest level is
+    factorised here (dense Cholesky; the SVD pseudo-inverse if that level is not positive
+    definite)."""
     import pyamg
     import scipy.linalg
+    from pyamg.relaxation.smoothing import change_smoothers
 
-    ml = pyamg.smoothed_aggregation_solver(K, B=B, **SA_OPTIONS)
+    K = sp.csr_matrix(K)
+    ml = pyamg.smoothed_aggregation_solver(node_blocked(K), B=B, **SA_OPTIONS)
+    ml.levels[0].A = K
+    change_smoothers(ml, SA_OPTIONS["presmoother"], SA_OPTIONS["postsmoother"])
     coarse = ml.levels[-1].A
     try:
         ml.coarse_solver(coarse, np.zeros(coarse.shape[0]))
@@ -136,9 +143,9 @@ class ReusableAMG:
               maxiter: int = 400) -> np.ndarray:
         """``x`` (f,) with ``|rhs - K x| <= rtol |rhs|``; raises SolverError if CG fails even
         with a hierarchy built for ``K``."""
-        pattern = (K.shape, K.nnz)
-        K = node_blocked(K)
+        K = sp.csr_matrix(K)
         rhs = np.asarray(rhs, dtype=np.float64)                            # (f,)
+        pattern = (K.shape, K.nnz)
         fresh = self._ml is None or pattern != self._pattern
         if fresh:
             self._rebuild(K, pattern)
