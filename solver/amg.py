@@ -97,8 +97,8 @@ def node_blocked(K: sp.spmatrix) -> sp.spmatrix:
 def build_hierarchy(K: sp.spmatrix, B: np.ndarray | None):
     """pyamg SA hierarchy of ``K`` (f,f) with near-null space ``B`` (f,k) or None, set up on
     the node-blocked (BSR) matrix. The finest level then relaxes with point Gauss-Seidel on the
-    CSR ``K`` (pyamg's BSR block sweep cost 0.067 s against 0.027 s for a CSR product at 311k
-    dofs; CG needed the same 17 iterations, each 10 % cheaper). The coarsest level is
+    CSR ``K``: pyamg's BSR block sweep cost 0.067 s at 311k dofs, five BSR products; with point
+    sweeps CG needed the same 17 iterations, each about 10 % cheaper. The coarsest level is
     factorised here (dense Cholesky; the SVD pseudo-inverse if that level is not positive
     definite)."""
     import pyamg
