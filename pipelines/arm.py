@@ -11,14 +11,17 @@ Model (the ``model`` stage writes it as a solver deck, ``deck.yaml`` + ``mesh.vt
   axis points (phantom landmarks ``elbow_axis_medial``/``elbow_axis_lateral`` or
   ``model.joint.axis``), shared by both bones through stiff links. A link force points at an
   axis node, so it has no moment about the axis line: the joint carries no flexion moment.
-- The biceps: 3-D Hill hexes (``muscle.kind: hex3d``, fibres from the mesh, ``prestretch`` =
-  fibre length at the imaged posture / optimal fibre length) with tendon trusses to the humeral
-  head region and to the radius; or the paper's 1-D Hill truss (``truss1d``). Tendon trusses
-  alone leave the muscle body free to slide sideways (they are nearly parallel), so biceps
-  nodes within 2 element sizes of the humerus are tied to it by soft "fascia" springs of
-  stiffness E_E x element size (N/mm; the connective tissue around the muscle), which carry a
-  negligible share of the muscle force (their moment is in the solver's reaction, not in the
-  tendon moment, so the torque check below bounds it).
+- The biceps: 3-D Hill hexes (``muscle.kind: hex3d``; ``hill_muscle``, fibres from the mesh,
+  ``prestretch`` = fibre length at the imaged posture / optimal fibre length), or the paper's
+  1-D Hill truss (``truss1d``). The 3-D biceps hangs on its two tendons:
+  the distal one is the mesh's tendon trusses to the radius, and an aponeurosis (stiff
+  node-node springs) ties the muscle's distal end slab to the nodes those trusses reach; the
+  long head's tendon runs to the supraglenoid tubercle of the scapula, outside the image, so
+  it is ground springs from the proximal 15 % of the muscle to one point 9 cm further up the
+  muscle's axis (fixed, as the clamped humerus is). Soft "foundation" springs to anchors far
+  across the muscle axis stand for the tissue around the muscle: they hold the belly against a
+  sideways drift but not against shortening, and soft "fascia" springs tie the biceps nodes
+  within 2 element sizes to the humerus.
 - Boundary conditions: the proximal 15 % of the humerus (the end away from the elbow) is fixed.
   The forearm is driven by the exact rotation u = R(theta)(X - p) + p - X of **all** its nodes
   about the elbow axis (the paper: "prescribed displacements ... to rotate the forearm"). The
@@ -67,14 +70,19 @@ MUSCLE = "biceps"
 FIXED_FRACTION = 0.15          # proximal fraction of the humerus length that is clamped
 TIE_FACTOR = 1.5               # radius-ulna tie springs up to 1.5 element sizes apart
 FASCIA_FACTOR = 2.0            # biceps-humerus fascia springs up to 2 element sizes apart
-APONEUROSIS_FACTOR = 3.01      # the end slab of the biceps tied to its tendon: this many element sizes deep
-PROXIMAL_TENDON_MM = 90.0       # long head tendon, origin to musculotendinous junction (~9 cm)
-FOUNDATION_DISTANCE_MM = 1.0e4  # anchors of the biceps' transverse support springs
+APONEUROSIS_FACTOR = 3.01      # depth of the biceps' distal end slab tied to its tendon,
+                               # element sizes
+PROXIMAL_END_FRACTION = 0.15   # the proximal 15 % of the biceps' length holds its tendon
+PROXIMAL_TENDON_MM = 90.0      # long head tendon, origin to musculotendinous junction (~9 cm)
+FOUNDATION_DISTANCE_MM = 1.0e4 # anchors of the biceps' transverse support springs
+FOUNDATION_FACTOR = 0.01       # their stiffness per node and direction, x shear modulus x h:
+                               # ~10 N/mm in all against a sideways drift of the belly, while
+                               # at mu h (100x) they confined its lateral bulging, and the
+                               # pressure took most of the fibre force (67 N of ~290 N)
 LINK_FACTOR = 1.0e3            # hinge/tie stiffness = 1e3 x E x element size (docs/deck.md)
-START_DT = 0.25                # s: first increments while the activation starts from zero (the
-                               # Hill update from a zero series stress fails to converge for
-                               # dt >= 0.5 s with the library's rates); the solver grows dt
-                               # up to the protocol's increment after easy increments
+START_DT = 0.25                # s: the first increment of the flexion, while the activation rises
+                               # from zero; the solver grows dt to the protocol's increment after
+                               # increments that converge easily
 
 
 @dataclass(frozen=True)
@@ -188,13 +196,24 @@ def end_slab(mesh: Mesh, attached: np.ndarray, depth_mm: float) -> np.ndarray:
     return muscle[side * s >= (side * s_att).min() - depth_mm]
 
 
+def proximal_end_nodes(mesh: Mesh, frame: ElbowFrame, fraction: float) -> np.ndarray:
+    """Biceps node ids within ``fraction`` of the muscle's length from its proximal extreme
+    (the end away from the elbow), along its principal axis: where the long head's tendon
+    takes hold of the muscle."""
+    muscle = np.unique(mesh.hexes[mesh.hex_sets[MUSCLE]])
+    centre, axes = principal_axis(mesh.nodes[muscle])
+    out = axes[0] if (centre - np.asarray(frame.point)) @ axes[0] > 0 else -axes[0]
+    s = (mesh.nodes[muscle] - centre) @ out                                   # (m,)
+    return muscle[s >= s.max() - fraction * (s.max() - s.min())]
+
+
 def proximal_tendon(mesh: Mesh, area_mm2: float, modulus_mpa: float, length_mm: float,
                     frame: ElbowFrame) -> dict:
     """The long head's tendon as ground springs from every node of ``biceps_proximal_end`` to
     one fixed point ``length_mm`` beyond the muscle's proximal end along its principal axis
     (the supraglenoid tubercle of the scapula, outside the image, fixed with the clamped
-    humerus). Each spring is 1/n of a tendon of cross-section ``area_mm2``:
-    k = E A / (n L) N/mm."""
+    humerus). Each spring is 1/n of a tendon of cross-section ``area_mm2`` (the model stage
+    gives it the distal tendon's): k = E A / (n L) N/mm."""
     end = mesh.node_sets["biceps_proximal_end"]
     centre, axes = principal_axis(mesh.nodes[mesh.node_sets["biceps_nodes"]])
     out = axes[0] if (centre - np.asarray(frame.point)) @ axes[0] > 0 else -axes[0]
@@ -404,7 +423,8 @@ def build_deck(mesh: Mesh, frame: ElbowFrame, cfg, element_size_mm: float,
         springs.append(proximal_tendon(mesh, proximal_tendon_area_mm2,
                                        model.tendon.youngs_modulus_mpa, PROXIMAL_TENDON_MM,
                                        frame))
-        springs += foundation_springs(mesh, matrix["shear_modulus"] * element_size_mm)
+        springs += foundation_springs(mesh, FOUNDATION_FACTOR * matrix["shear_modulus"]
+                                      * element_size_mm)
     if springs:
         deck["springs"] = springs
     return deck
@@ -435,17 +455,8 @@ def model_stage(ctx) -> dict:
     proximal_area = 0.0
     if hex3d:
         distal = distal_truss_set(mesh, tendons, sets["forearm"])
-        proximal_area = float(sum(mesh.truss_data["area"][mesh.truss_sets[t]].sum()
-                                  for t in tendons if t != distal))
-        if not proximal_area > 0:
-            raise InputError(f"the mesh has no proximal {MUSCLE} tendon truss set to size the "
-                             f"tendon to the scapula (truss sets: {', '.join(tendons)})",
-                             where=where)
-        if f"{MUSCLE}_origin" not in mesh.node_sets:
-            raise InputError(f"the mesh has no node set {MUSCLE}_origin (the fibres' origin "
-                             "region) to attach the proximal tendon to", where=where)
-        sets["biceps_proximal_end"] = end_slab(mesh, mesh.node_sets[f"{MUSCLE}_origin"],
-                                               APONEUROSIS_FACTOR * cfg.mesh.element_size_mm)
+        proximal_area = float(mesh.truss_data["area"][mesh.truss_sets[distal]].sum())
+        sets["biceps_proximal_end"] = proximal_end_nodes(mesh, frame, PROXIMAL_END_FRACTION)
         arm = submesh(mesh, bones + [MUSCLE], [distal], sets)
     else:
         arm = hill_line(submesh(mesh, bones, [], sets), landmarks,

@@ -380,25 +380,23 @@ BICEPS_FIBRE_TYPES = {"superficial": [0.423, 0.577], "deep": [0.505, 0.495]}
 
 def mesh_options(cfg: StudyConfig) -> dict:
     """The meshing config (docs/mesh_config.md) of the arm: humerus, radius, ulna as bones; the
-    biceps as a Laplace-fibred solid from its humerus contact (origin) to the landmark
-    ``biceps_musculotendinous_junction`` (insertion), with a proximal tendon to the humerus and
-    a distal one to the radius near the landmark ``biceps_insertion`` (the radial tuberosity)
-    for ``hex3d``;
+    biceps as a Laplace-fibred solid from the landmark ``biceps_origin`` (origin) to the landmark
+    ``biceps_musculotendinous_junction`` (insertion), with a distal tendon to the radius near
+    the landmark ``biceps_insertion`` (the radial tuberosity) for ``hex3d`` (the model stage
+    adds the proximal tendon, to the scapula outside the image: pipelines/arm.py);
     (the 1-D muscle of ``truss1d`` is built by the model stage from these hexes' volume).
     Landmark regions have a radius of 2.5 elements, so they hold nodes at any element size.
     ``mesh.options`` is merged over it."""
     reach = 2.5 * cfg.mesh.element_size_mm
     biceps: dict = {"model": "solid",
                     "fibres": {"method": "laplace", "fallback": "principal_axis",
-                               "origin": {"contact": "humerus"},
+                               "origin": {"landmark": "biceps_origin", "radius_mm": reach},
                                "insertion": {"landmark": "biceps_musculotendinous_junction",
                                              "radius_mm": reach}},
                     "fractions": {"rule": "depth", **BICEPS_FIBRE_TYPES}}
     modulus = cfg.model.tendon.youngs_modulus_mpa
     if cfg.model.muscle.kind == "hex3d":
         biceps["tendons"] = [
-            {"name": "biceps_tendon_proximal", "end": "origin", "bone": "humerus",
-             "modulus_mpa": modulus},
             {"name": "biceps_tendon_distal", "end": "insertion", "bone": "radius",
              "attach": {"landmark": "biceps_insertion", "radius_mm": reach},
              "modulus_mpa": modulus}]

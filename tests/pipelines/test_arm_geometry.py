@@ -162,3 +162,20 @@ def test_foundation_springs_hold_the_belly_across_its_axis_only():
         assert np.linalg.norm(d) == pytest.approx(1.0, abs=1e-6) and abs(d[2]) < 1e-6
     assert abs(directions[0] @ directions[1]) < 1e-6
     assert all(sp["stiffness"] == 0.5 for sp in springs)
+
+def test_proximal_tendon_pulls_the_proximal_end_along_the_muscle_axis():
+    """The toy biceps runs z = 20 .. 70 mm away from the elbow at the origin, so its proximal
+    end is at z = 70: 15 % of its 50 mm length holds the layers z = 65 and 70 (18 nodes). The
+    tendon is 18 ground springs to one point 90 mm beyond their centroid along +z, each of
+    k = E A / (n L)."""
+    mesh = toy_arm()
+    frame = arm.elbow_frame(LANDMARKS, JointConfig(), mesh, 0.0, "toy")
+    end = arm.proximal_end_nodes(mesh, frame, 0.15)
+    assert len(end) == 18 and np.all(mesh.nodes[end, 2] >= 65.0 - 1e-9)
+    mesh.node_sets["biceps_proximal_end"] = end
+    mesh.node_sets["biceps_nodes"] = np.unique(mesh.hexes[mesh.hex_sets["biceps"]])
+    spring = arm.proximal_tendon(mesh, 30.0, 1200.0, 90.0, frame)
+    centroid = mesh.nodes[end].mean(axis=0)
+    assert np.allclose(spring["anchor"], centroid + [0.0, 0.0, 90.0], atol=1e-3)
+    assert spring["type"] == "ground" and spring["node_set"] == "biceps_proximal_end"
+    assert spring["stiffness"] == pytest.approx(1200.0 * 30.0 / (18 * 90.0))

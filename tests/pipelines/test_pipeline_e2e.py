@@ -134,3 +134,24 @@ def test_run_killed_mid_stage_resumes(tiny_config, tmp_path):
     status = run_pipeline(PHANTOM, out, load_config(tiny_config), until_stage="mesh").status
     assert status == {"ingest": "cached", "segment": "cached", "mesh": "ran"}
     assert not list((out / "stages").glob(".tmp-*"))
+
+
+def test_hex3d_biceps_runs_the_protocol_in_equilibrium(tiny_config, tmp_path):
+    """The 3-D Hill hex biceps (model.muscle.kind: hex3d) on the tiny phantom: the whole
+    protocol runs; over the return the reaction moment of the forearm equals the moment of the
+    distal tendon forces (1 % of the peak, as for the 1-D muscle), the muscle pulls (force > 0)
+    and flexes the elbow (torque > 0). Its magnitude and peak angle are a known gap
+    (docs/validation.md), so they are reported, not asserted here."""
+    config = tmp_path / "hex3d.yaml"
+    config.write_text(tiny_config.read_text()
+                      + "model:\n  muscle: {kind: hex3d}\nreport:\n  render_3d: false\n")
+    out = tmp_path / "out"
+    summary = run_pipeline(PHANTOM, out, load_config(config))
+    assert summary.report_html.is_file()
+    t = torque_rows(out)
+    scale = np.abs(t["torque_reaction_nm"]).max()
+    assert np.abs(t["torque_tendon_nm"] - t["torque_reaction_nm"]).max() <= 1e-2 * scale
+    assert np.all(t["muscle_force_n"] > 0) and np.all(t["torque_reaction_nm"] > 0)
+    arm_info = json.loads((out / "stages" / "model" / "arm.json").read_text())
+    assert arm_info["muscle_kind"] == "hex3d"
+    assert {"aponeurosis", "biceps_tendon_proximal"} <= set(arm_info["springs"])
