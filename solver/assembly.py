@@ -10,6 +10,10 @@ expanded to 3x3 dof blocks. Rows of node ``a`` are contiguous in CSR, each holdi
 where ``ptr``/``deg`` describe the sorted neighbour list of node ``a`` and ``rank(a, b)`` the
 position of ``b`` in it. Each block keeps ``rank`` per element and node pair (E, n, n) int32;
 an assembly then adds ``ke`` straight into ``K.data`` with no COO->CSR conversion and no sort.
+
+:meth:`Assembler.reduction` gives ``K[free][:, free]`` of matrices on this pattern as one
+gather ``K.data[entries]`` from an entry map built once per set of free dofs (SciPy's double
+fancy indexing took 1.1-1.3 s CPU per call at 1e5 elements, 24M stored entries).
 """
 
 from __future__ import annotations
@@ -42,6 +46,47 @@ def scatter_vector(fe, nodes, f):
         for a in range(nodes.shape[1]):
             for i in range(3):
                 f[3 * nodes[e, a] + i] += fe[e, 3 * a + i]
+
+
+@njit(cache=True, fastmath=False)
+def _reduction_map(indptr, indices, pos, free, entries, r_indptr, r_indices):
+    """Rows ``free`` (f,) of the CSR pattern, columns kept where ``pos`` (n,) >= 0 and renumbered
+    to ``pos``: the kept entry positions ``entries`` and the reduced ``r_indptr`` (f+1,),
+    ``r_indices``; returns the number of kept entries (the arrays are sized for all)."""
+    m = 0
+    r_indptr[0] = 0
+    for r in range(len(free)):
+        row = free[r]
+        for p in range(indptr[row], indptr[row + 1]):
+            col = pos[indices[p]]
+            if col >= 0:
+                entries[m] = p
+                r_indices[m] = col
+                m += 1
+        r_indptr[r + 1] = m
+    return m
+
+
+class FreeDofReduction:
+    """``K[free][:, free]`` (f,f) of matrices on one CSR pattern (``indptr``, ``indices``) of
+    size n, for the free dofs ``free`` (f,), by an entry map built once."""
+
+    def __init__(self, indptr: np.ndarray, indices: np.ndarray, free: np.ndarray):
+        n = len(indptr) - 1
+        self.free = np.asarray(free, dtype=np.int64)                      # (f,)
+        pos = np.full(n, -1, dtype=np.int64)                               # (n,)
+        pos[self.free] = np.arange(len(self.free))
+        index_type = np.int32 if len(indices) < 2**31 - 1 else np.int64
+        entries = np.empty(len(indices), dtype=index_type)                 # (nnz,)
+        r_indices = np.empty(len(indices), dtype=index_type)               # (nnz,)
+        r_indptr = np.empty(len(self.free) + 1, dtype=index_type)          # (f+1,)
+        m = _reduction_map(indptr, indices, pos, self.free, entries, r_indptr, r_indices)
+        self.entries, self.indices, self.indptr = entries[:m].copy(), r_indices[:m].copy(), r_indptr
+        self.shape = (len(self.free), len(self.free))
+
+    def __call__(self, K: sp.csr_matrix) -> sp.csr_matrix:
+        """The reduced matrix of ``K``, which must be on this pattern."""
+        return sp.csr_matrix((K.data[self.entries], self.indices, self.indptr), shape=self.shape)
 
 
 def block_nodes(block) -> np.ndarray:
@@ -91,6 +136,15 @@ class Assembler:
         self.nnz = nnz
         self.buffers = [(np.empty((len(nd), 3 * nd.shape[1], 3 * nd.shape[1])),
                          np.empty((len(nd), 3 * nd.shape[1]))) for nd in self.nodes]
+        self._reduction: FreeDofReduction | None = None
+
+    def reduction(self, free: np.ndarray) -> FreeDofReduction:
+        """``K[free][:, free]`` of this assembler's matrices (``free`` (f,) dof ids); the map of
+        the last free set is kept, so a Newton driver can call this every iteration."""
+        free = np.asarray(free, dtype=np.int64)
+        if self._reduction is None or not np.array_equal(self._reduction.free, free):
+            self._reduction = FreeDofReduction(self.indptr, self.indices, free)
+        return self._reduction
 
     def assemble(self, u: np.ndarray, states: list[dict], dt: float,
                  activations: list[float]):

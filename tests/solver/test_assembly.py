@@ -80,3 +80,22 @@ def test_assembler_input_errors():
         asm.assemble(np.zeros_like(X), [{}], 0.1, [0.0])
     with pytest.raises(SolverError, match="references nodes outside"):
         Assembler(10, blocks)
+
+
+def test_free_dof_reduction_equals_scipy_fancy_indexing():
+    # K[free][:, free] by the precomputed entry map is a copy of the same entries: equal to
+    # SciPy's double fancy indexing exactly, for sorted and shuffled free sets; the map is
+    # rebuilt when the free set changes and reused when it does not.
+    X, cells = grid_mesh(3, 2, 2)
+    mat = make_material("neo_hookean", {"E": 2.0, "nu": 0.3}, lambda m: ConfigError(m))
+    asm = Assembler(len(X), [Hex8Block(X, cells, mat)])
+    u = 0.05 * np.sin(X[:, [1, 2, 0]])
+    K = asm.assemble(u, [{}], 0.1, [0.0])[0]
+    rng = np.random.default_rng(2)
+    free = np.setdiff1d(np.arange(K.shape[0]), [0, 1, 2, 7, 20])
+    for f in (free, rng.permutation(free)):
+        K_ff = asm.reduction(f)(K)
+        want = K[f][:, f]
+        assert K_ff.shape == want.shape
+        assert abs(K_ff - want).max() == 0.0 and K_ff.nnz == want.nnz
+    assert asm.reduction(free) is asm.reduction(free.copy())
