@@ -10,7 +10,7 @@ the peak resident memory, ``ru_maxrss``, belongs to that case alone) with
   (``intorder=3``), the peer; at 1e4 elements the two stiffness matrices (ours: St
   Venant-Kirchhoff at u = 0, standard) are compared entry by entry to show it is the same work;
 - two Newton iterations of the clamped F-bar block (:func:`run_newton_iterations`): assembly +
-  reduction to the free dofs (``K[free][:, free]``, as the Newton driver does) + SA-AMG setup +
+  reduction to the free dofs (``Assembler.reduction``, as the Newton driver does) + SA-AMG setup +
   CG (``solver.amg.ReusableAMG``, rigid-body modes), then the same at a deformed state with CG
   reusing that hierarchy (what every later iteration of an analysis does); SuperLU at 1e4;
 - the SuperLU / AMG crossover on small blocks, which sets ``solver.linalg.AUTO_DIRECT_MAX_DOFS``.
@@ -52,15 +52,16 @@ def timed(fn):
     return out, time.perf_counter() - w0, time.process_time() - c0
 
 
-def clamped_system(K, X):
-    """Free dofs of the block clamped at z = 0, and a unit shear load on the top face."""
+def clamped_system(K, X, asm):
+    """Free dofs of the block clamped at z = 0, ``K_ff`` (through ``asm.reduction``, as the
+    solver's Newton driver reduces), and a unit shear load on the top face."""
     top = np.where(X[:, 2] == X[:, 2].max())[0]
     bottom = np.where(X[:, 2] == 0)[0]
     fixed = (3 * bottom[:, None] + np.arange(3)).ravel()
     free = np.setdiff1d(np.arange(3 * len(X)), fixed)
     rhs = np.zeros(3 * len(X))
     rhs[3 * top] = 1.0 / len(top)
-    return free, K[free][:, free], rhs[free]
+    return free, asm.reduction(free)(K), rhs[free]
 
 
 def peak_rss_gb() -> float:
@@ -107,8 +108,9 @@ def run_case(name: str, assembly_only: bool = False) -> dict:
     out.update(run_newton_iterations(X, cells, neo, u))
     if name == "1e4":
         block = Hex8Block(X, cells, neo, formulation="fbar")
-        K = Assembler(len(X), [block]).assemble(np.zeros_like(X), [{}], 1.0, [0.0])[0]
-        free, K_ff, rhs = clamped_system(K, X)
+        asm = Assembler(len(X), [block])
+        K = asm.assemble(np.zeros_like(X), [{}], 1.0, [0.0])[0]
+        free, K_ff, rhs = clamped_system(K, X, asm)
         x = linalg.solve_linear(K_ff, rhs, method="amg", coords=X, free_dofs=free)
         x2, w, c = timed(lambda: linalg.solve_linear(K_ff, rhs, method="direct"))
         out["solve_direct"] = {"wall_s": w, "cpu_s": c,
@@ -130,7 +132,7 @@ def run_newton_iterations(X, cells, material, u) -> dict:
     amg = None
     for label, v in (("newton_fresh", np.zeros_like(X)), ("newton_reused", u)):
         (K, _, _, _), w_asm, c_asm = timed(lambda: asm.assemble(v, [{}], 1.0, [0.0]))
-        (free, K_ff, rhs), w_red, c_red = timed(lambda: clamped_system(K, X))
+        (free, K_ff, rhs), w_red, c_red = timed(lambda: clamped_system(K, X, asm))
         del K
         if amg is None:
             amg = ReusableAMG(linalg.rigid_body_modes(X, free))
@@ -183,9 +185,9 @@ def run_crossover() -> list[dict]:
     rows = []
     for n in CROSSOVER:
         X, cells = grid(*n)
-        K, _, _, _ = Assembler(len(X), [Hex8Block(X, cells, svk, formulation="standard")]) \
-            .assemble(np.zeros_like(X), [{}], 1.0, [0.0])
-        free, K_ff, rhs = clamped_system(K, X)
+        asm = Assembler(len(X), [Hex8Block(X, cells, svk, formulation="standard")])
+        K, _, _, _ = asm.assemble(np.zeros_like(X), [{}], 1.0, [0.0])
+        free, K_ff, rhs = clamped_system(K, X, asm)
         _, w_d, c_d = timed(lambda: linalg.solve_linear(K_ff, rhs, method="direct"))
         _, w_a, c_a = timed(lambda: linalg.solve_linear(K_ff, rhs, method="amg", coords=X,
                                                         free_dofs=free))

@@ -120,7 +120,8 @@ def newton_increment(assemble: Callable, solve_linear: Callable, u_prev: np.ndar
     """Solve one increment; see the module docstring.
 
     ``assemble(u (3n,), states, dt) -> (K csr (3n, 3n), f_int (3n,), trial_states,
-    det_f_min list)``; ``solve_linear(K_ff, rhs) -> x``; ``u_prev`` (3n,) the converged u_n;
+    det_f_min list)``; ``solve_linear(K, rhs) -> x`` solves K_ff x = rhs on the free dofs
+    (the driver reduces K, once per step's pattern map); ``u_prev`` (3n,) the converged u_n;
     ``free`` (f,) and ``constrained`` (c,) dof ids; ``target`` (c,) the prescribed values at
     t + Δt; ``f_ext`` (3n,) N at t + Δt; ``states`` the committed states at t (not modified).
     """
@@ -147,7 +148,7 @@ def newton_increment(assemble: Callable, solve_linear: Callable, u_prev: np.ndar
             return Increment(False, u, f_int, trial, k, history, "residual diverged", worst)
         if k == options.max_iterations:
             break
-        du = solve_linear(K[free][:, free], r)  # (f,)
+        du = solve_linear(K, r)  # (f,)
         if not np.all(np.isfinite(du)):
             return Increment(False, u, f_int, trial, k, history,
                              "linear solve failed (singular stiffness: an unconstrained body?)",
@@ -245,7 +246,7 @@ class StepContext:
     prescribed: Callable[[float], np.ndarray]           # t -> (c,) values on ``constrained``
     external: Callable[[float], np.ndarray]             # t -> f_ext (3n,)
     assemble: Callable                                  # (u, states, dt, t) -> see above
-    solve_linear: Callable                              # (K_ff, rhs) -> x
+    solve_linear: Callable                              # (K (3n,3n), rhs (f,)) -> x: K_ff x = rhs
     describe: Callable[[Worst], str]                    # worst element -> text
 
 

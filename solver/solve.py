@@ -115,8 +115,10 @@ def solve(model: Model, out_dir: str | os.PathLike, progress: bool = True) -> Re
                     amg_free = np.array(cond.dofmap.free)
                     amg = ReusableAMG(rigid_body_modes(system.X, amg_free))
 
-                def linear(K, rhs, method=step.options.linear, amg=amg):
-                    return solve_linear(K, rhs, method=method, amg=amg)
+                reduce = system.assembler.reduction(cond.dofmap.free)  # K -> K[free][:, free]
+
+                def linear(K, rhs, method=step.options.linear, amg=amg, reduce=reduce):
+                    return solve_linear(reduce(K), rhs, method=method, amg=amg)
 
                 counter = {"n": 0}
 
