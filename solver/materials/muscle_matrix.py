@@ -13,13 +13,17 @@ isochoric invariants ``I1b = J^(-2/3) tr C``, ``I4b = J^(-2/3) a0.C.a0``,
 ``I5b = J^(-4/3) a0.C^2.a0``. Both brackets are >= 0 and vanish together exactly when the
 isochoric deformation is a stretch along ``a0`` with equal lateral contraction:
 
-- ``I1b - I4b`` is the transverse trace, ``>= 2 sqrt(det of the transverse part) = 2 I4b^(-1/2)``
-  (AM-GM), with equality for equal lateral stretches: the term resists shear *across* the
-  fibres (Blemker et al. 2005's B1 plays this role);
+- ``I1b - I4b`` is the trace of the transverse block T of ``Cb`` (in a basis a0, t1, t2), and
+  ``tr T >= 2 sqrt(det T) >= 2 I4b^(-1/2)`` (AM-GM, then Fischer's inequality ``1 = det Cb <=
+  I4b det T``), with equality only for equal lateral stretches and no shear along a0: the term
+  resists every isochoric deformation but the free fibre stretch (Blemker et al. 2005's B1
+  plays this role);
 - ``I5b / I4b - I4b = (|C a0|^2 - (a0.C.a0)^2) / a0.C.a0 >= 0`` (Cauchy-Schwarz), zero when
-  ``a0`` is a principal direction: it resists shear *along* the fibres (Blemker's B2).
+  ``a0`` is a principal direction: it adds stiffness against shear *along* the fibres
+  (Blemker's B2).
 
-At small strain both shear moduli are ``mu`` and the bulk modulus is ``K``; the matrix adds no
+At small strain the shear modulus is ``mu`` across the fibres and ``2 mu`` along them (both
+brackets see a shear along a0), and the bulk modulus is ``K``; the matrix adds no
 stiffness to a uniform fibre stretch, so a shortening muscle does not push back through its
 matrix (an isotropic neo-Hookean matrix of the passive tensile modulus did, and carried most of
 the active force in compression). In the rewritten form used below
