@@ -32,10 +32,11 @@ lateral faces reproduces it exactly) plus ``P_t``, a passive fibre stress in ten
 (:func:`passive_tension`, modulus ``passive_modulus``, default 0): titin and the crimped
 collagen of the endomysium resist a stretched fibre, not a shortened one. It also keeps the
 fibres stable where they lengthen on the descending limb of Gordon's curve, whose slope
-(about -1.5 sigma0 per unit stretch) a 3-D body would otherwise localise on. ``S_m, D_m`` is the connective matrix of
-:mod:`solver.materials.muscle_matrix`: shear modulus ``shear_modulus`` across the fibres
-(twice it along them) and bulk modulus ``bulk_modulus``, with no stiffness against a uniform fibre stretch.
-The paper gives the transverse directions the modulus E_E; a continuum at large strain needs a
+(about -1.5 sigma0 per unit stretch) a 3-D body would otherwise localise on.
+
+``S_m, D_m`` is the connective matrix of :mod:`solver.materials.muscle_matrix`: shear modulus
+``shear_modulus`` across the fibres (twice it along them) and bulk modulus ``bulk_modulus``,
+with no stiffness against a uniform fibre stretch. The paper gives the transverse directions the modulus E_E; a continuum at large strain needs a
 shear and a bulk modulus instead, and a matrix that is isotropic in fibre compression takes the
 active force away from a shortening muscle (docs/validation.md).
 
