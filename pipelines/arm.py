@@ -60,6 +60,7 @@ from pathlib import Path
 
 import numpy as np
 
+from meshing.export.deck import MUSCLE_MATRIX
 from myomesh.atomic import write_json, write_text
 from myomesh.errors import InputError
 from myomesh.mesh import Mesh
@@ -196,13 +197,21 @@ def end_slab(mesh: Mesh, attached: np.ndarray, depth_mm: float) -> np.ndarray:
     return muscle[side * s >= (side * s_att).min() - depth_mm]
 
 
+def proximal_direction(mesh: Mesh, frame: ElbowFrame) -> tuple[np.ndarray, np.ndarray,
+                                                                  np.ndarray]:
+    """Biceps node ids (m,), their centroid (3,) and the unit principal axis (3,) pointing
+    away from the elbow (towards the muscle's proximal end)."""
+    muscle = np.unique(mesh.hexes[mesh.hex_sets[MUSCLE]])
+    centre, axes = principal_axis(mesh.nodes[muscle])
+    out = axes[0] if (centre - np.asarray(frame.point)) @ axes[0] > 0 else -axes[0]
+    return muscle, centre, out
+
+
 def proximal_end_nodes(mesh: Mesh, frame: ElbowFrame, fraction: float) -> np.ndarray:
     """Biceps node ids within ``fraction`` of the muscle's length from its proximal extreme
     (the end away from the elbow), along its principal axis: where the long head's tendon
     takes hold of the muscle."""
-    muscle = np.unique(mesh.hexes[mesh.hex_sets[MUSCLE]])
-    centre, axes = principal_axis(mesh.nodes[muscle])
-    out = axes[0] if (centre - np.asarray(frame.point)) @ axes[0] > 0 else -axes[0]
+    muscle, centre, out = proximal_direction(mesh, frame)
     s = (mesh.nodes[muscle] - centre) @ out                                   # (m,)
     return muscle[s >= s.max() - fraction * (s.max() - s.min())]
 
@@ -212,11 +221,10 @@ def proximal_tendon(mesh: Mesh, area_mm2: float, modulus_mpa: float, length_mm: 
     """The long head's tendon as ground springs from every node of ``biceps_proximal_end`` to
     one fixed point ``length_mm`` beyond the muscle's proximal end along its principal axis
     (the supraglenoid tubercle of the scapula, outside the image, fixed with the clamped
-    humerus). Each spring is 1/n of a tendon of cross-section ``area_mm2`` (the model stage
-    gives it the distal tendon's): k = E A / (n L) N/mm."""
+    humerus). Each spring is 1/n of a tendon of cross-section ``area_mm2`` (the deck gives it
+    the distal tendon's): k = E A / (n L) N/mm."""
     end = mesh.node_sets["biceps_proximal_end"]
-    centre, axes = principal_axis(mesh.nodes[mesh.node_sets["biceps_nodes"]])
-    out = axes[0] if (centre - np.asarray(frame.point)) @ axes[0] > 0 else -axes[0]
+    out = proximal_direction(mesh, frame)[2]
     anchor = mesh.nodes[end].mean(axis=0) + length_mm * out                   # (3,)
     return {"name": f"{MUSCLE}_tendon_proximal", "type": "ground",
             "node_set": "biceps_proximal_end", "anchor": anchor.round(3).tolist(),
@@ -341,9 +349,10 @@ HILL_DEFAULTS = {"phi": 0.9, "E_E": 0.05,
                                  {"name": "type_IIa", "library": "type_IIa", "fraction": 0.536}]}
 
 
-# The 3-D biceps' connective matrix (hill_muscle, solver/materials/muscle_matrix.py): shear
-# and volume only; along the fibres the hexes carry the 1-D law with the truss's E_E.
-HEX_MATRIX_DEFAULTS = {"shear_modulus": 0.15, "bulk_modulus": 15.0, "passive_modulus": 0.45}
+# The 3-D biceps' connective matrix (hill_muscle, solver/materials/muscle_matrix.py; the
+# meshing deck export's values): shear and volume only; along the fibres the hexes carry the 1-D
+# law with the truss's E_E, plus the passive fibre tension of whole muscle (Morrow et al. 2010).
+HEX_MATRIX_DEFAULTS = {**MUSCLE_MATRIX, "passive_modulus": 0.45}
 
 
 def hill_parameters(overrides: dict, hex3d: bool) -> dict:
@@ -353,16 +362,17 @@ def hill_parameters(overrides: dict, hex3d: bool) -> dict:
 
 
 def build_deck(mesh: Mesh, frame: ElbowFrame, cfg, element_size_mm: float,
-               mesh_file: str = "mesh.vtu", proximal_tendon_area_mm2: float = 0.0) -> dict:
+               mesh_file: str = "mesh.vtu") -> dict:
     """The solver deck (docs/deck.md, version 1) of the arm experiment for the arm ``mesh``
-    (a :func:`submesh` carrying the node sets of :func:`arm_sets`; for ``hex3d`` also
-    ``biceps_proximal_end``, whose tendon has the cross-section ``proximal_tendon_area_mm2``)."""
+    (a :func:`submesh` carrying the node sets of :func:`arm_sets`, and for ``hex3d`` also
+    ``biceps_proximal_end``, the hold of the proximal tendon)."""
     model, protocol = cfg.model, cfg.protocol
     curves, t_flex, t_end = protocol_curves(protocol, frame.imaged_angle_deg)
     k_link = LINK_FACTOR * model.bone.youngs_modulus_mpa * element_size_mm
     tendons, lines = muscle_truss_sets(mesh)
     hex3d = model.muscle.kind == "hex3d"
     muscle_type = MUSCLE_HEX_TYPE if hex3d else MUSCLE_TRUSS_TYPE
+    hill = hill_parameters(model.muscle.hill, hex3d)
     blocks = [{"name": b, "material": "bone", "hex_set": b, "formulation": "standard"}
               for b in (UPPER_ARM, *FOREARM_BONES) if b in mesh.hex_sets]
     if hex3d:
@@ -382,7 +392,7 @@ def build_deck(mesh: Mesh, frame: ElbowFrame, cfg, element_size_mm: float,
                      "nu": model.bone.poisson_ratio},
             "tendon": {"type": TENDON_TYPE, "E": model.tendon.youngs_modulus_mpa},
             MUSCLE: {"type": muscle_type, "prestretch": round(model.muscle.prestretch, 6),
-                     **hill_parameters(model.muscle.hill, hex3d)},
+                     **hill},
         },
         "blocks": blocks,
         "joints": [{"name": "elbow", "type": "hinge", "axis": [list(a) for a in frame.axis_points],
@@ -410,20 +420,18 @@ def build_deck(mesh: Mesh, frame: ElbowFrame, cfg, element_size_mm: float,
     fascia = tie_pairs(mesh, MUSCLE, UPPER_ARM, FASCIA_FACTOR * element_size_mm) if hex3d \
         else np.zeros((0, 2))
     if len(fascia):
-        e_e = hill_parameters(model.muscle.hill, hex3d)["E_E"]
         springs.append({"name": "fascia", "type": "node_node", "pairs": fascia.tolist(),
-                        "stiffness": e_e * element_size_mm})
-    aponeurosis = aponeurosis_pairs(mesh, tendons, APONEUROSIS_FACTOR * element_size_mm) \
-        if hex3d else np.zeros((0, 2))
+                        "stiffness": hill["E_E"] * element_size_mm})
     if hex3d:
-        matrix = hill_parameters(model.muscle.hill, hex3d)
+        aponeurosis = aponeurosis_pairs(mesh, tendons, APONEUROSIS_FACTOR * element_size_mm)
         springs.append({"name": "aponeurosis", "type": "node_node",
                         "pairs": aponeurosis.tolist(),
-                        "stiffness": matrix["bulk_modulus"] * element_size_mm})
-        springs.append(proximal_tendon(mesh, proximal_tendon_area_mm2,
-                                       model.tendon.youngs_modulus_mpa, PROXIMAL_TENDON_MM,
-                                       frame))
-        springs += foundation_springs(mesh, FOUNDATION_FACTOR * matrix["shear_modulus"]
+                        "stiffness": hill["bulk_modulus"] * element_size_mm})
+        distal_area = float(sum(mesh.truss_data["area"][mesh.truss_sets[t]].sum()
+                                for t in tendons))
+        springs.append(proximal_tendon(mesh, distal_area, model.tendon.youngs_modulus_mpa,
+                                       PROXIMAL_TENDON_MM, frame))
+        springs += foundation_springs(mesh, FOUNDATION_FACTOR * hill["shear_modulus"]
                                       * element_size_mm)
     if springs:
         deck["springs"] = springs
@@ -452,10 +460,8 @@ def model_stage(ctx) -> dict:
         raise InputError(f"the mesh has no {MUSCLE} tendon truss set (truss sets: "
                          f"{', '.join(sorted(mesh.truss_sets)) or 'none'})", where=where)
     bones = [b for b in (UPPER_ARM, *FOREARM_BONES) if b in mesh.hex_sets]
-    proximal_area = 0.0
     if hex3d:
         distal = distal_truss_set(mesh, tendons, sets["forearm"])
-        proximal_area = float(mesh.truss_data["area"][mesh.truss_sets[distal]].sum())
         sets["biceps_proximal_end"] = proximal_end_nodes(mesh, frame, PROXIMAL_END_FRACTION)
         arm = submesh(mesh, bones + [MUSCLE], [distal], sets)
     else:
@@ -464,8 +470,7 @@ def model_stage(ctx) -> dict:
                         muscle_volume_mm3(mesh, where) / cfg.model.muscle.optimal_fibre_length_mm,
                         where)
     trusses = sorted(arm.truss_sets)
-    deck = build_deck(arm, frame, cfg, cfg.mesh.element_size_mm,
-                      proximal_tendon_area_mm2=proximal_area)
+    deck = build_deck(arm, frame, cfg, cfg.mesh.element_size_mm)
     write_mesh(ctx.output("mesh.vtu"), arm)
     write_text(ctx.output("deck.yaml"),
                "# myomesh arm experiment deck (docs/deck.md); run: myomesh solve deck.yaml --out DIR\n"

@@ -13,8 +13,7 @@ prescribed motion instead of the constrained nodes alone jumping
     K_ff(u_n) Δu_f = R_f(u_n) − K_fc(u_n) Δu_c,    R = f_ext(t + Δt) − f_int(u; t + Δt, Δt)
 
 (R_0 denotes the first residual, or this right-hand side; R already holds the new activation
-and loads). Then,
-with the constrained dofs at their new values, Newton iterates on the free dofs f
+and loads). Then, with the constrained dofs at their new values, Newton iterates on the free dofs f
 
     K_ff(u_k) Δu_k = R_f(u_k),   u_(k+1) = u_k + Δu_k
 
@@ -43,7 +42,8 @@ and backs off a correction that would invert an element. Once ‖R‖ < 10⁻⁶
 quadratic range) s = 1 always.
 
 An increment **fails** on: an inverted element (det F ≤ 0 at a Gauss point), a material that
-refuses an iterate (raises, e.g. a fibre stretch ≤ 0), a non-finite residual or correction, the residual growing 10⁶-fold over ‖R_0‖, or ``max_iterations``
+refuses an iterate (raises, e.g. a fibre stretch ≤ 0), a non-finite residual or correction,
+the residual growing 10⁶-fold over ‖R_0‖, or ``max_iterations``
 without convergence. The **step driver** (:func:`run_step`) then discards it (u and the states
 roll back to the last converged increment, which was never modified) and retries with
 Δt · cutback; after an increment that took at most ``opt_iterations`` iterations Δt grows by
@@ -103,6 +103,11 @@ def worst_element(det_f_min: list[np.ndarray]) -> Worst | None:
             if best is None or det[e] < best.det_f:
                 best = Worst(b, e, float(det[e]))
     return best
+
+
+def inverted(det_f_min: list[np.ndarray]) -> bool:
+    """Whether any element of any block has det F <= 0 (``det_f_min``: (E_b,) per block)."""
+    return any(len(d) and d.min() <= 0 for d in det_f_min)
 
 
 def force_scale(f_int: np.ndarray, f_ext: np.ndarray, free: np.ndarray,
@@ -185,7 +190,7 @@ def start(assemble: Callable, u_prev: np.ndarray, free: np.ndarray, constrained:
     u[constrained] = target
     try:
         K, f_int, trial, det = assemble(u, states, dt)
-        if not any(len(d) and d.min() <= 0 for d in det):
+        if not inverted(det):
             return u, K, f_int, trial, det, (f_ext - f_int)[free]
     except EVALUATION_ERRORS:
         pass
@@ -223,10 +228,10 @@ def line_search(assemble: Callable, u: np.ndarray, du: np.ndarray, r: np.ndarray
         if not enabled or attempt == LS_MAX:
             return s, out
         g = float(du @ (f_ext - out[1])[free])
-        inverted = any(len(d) and d.min() <= 0 for d in out[3])
-        if not inverted and abs(g) <= LS_TOL * abs(g0):
+        bad = inverted(out[3])
+        if not bad and abs(g) <= LS_TOL * abs(g0):
             return s, out
-        s_new = s * g0 / (g0 - g) if (not inverted and g0 - g > 0) else 0.5 * s
+        s_new = s * g0 / (g0 - g) if (not bad and g0 - g > 0) else 0.5 * s
         s_new = min(max(s_new, LS_MIN), 1.0)
         if abs(s_new - s) < 1e-3 * s:
             return s, out

@@ -5,7 +5,7 @@ The deck refers to the mesh file (``mesh.vtu``) beside it and holds:
 
 - ``materials``: per bone ``neo_hookean`` (E = 17 GPa, nu = 0.3: cortical bone, Reilly &
   Burstein 1975); per muscle ``hill_muscle`` (hexes) or ``hill_truss`` (line muscles) with
-  ``phi`` 0.8, ``E_E`` 0.05 MPa (hexes also ``shear_modulus`` 0.015 MPa and ``bulk_modulus``
+  ``phi`` 0.8, ``E_E`` 0.05 MPa (hexes also ``shear_modulus`` 0.15 MPa and ``bulk_modulus``
   15 MPa, as the arm model) and one entry per ``Mesh.fibre_types`` (the
   solver's built-in ``library`` type of that name, else ``generic``; the per-element fractions
   come from the mesh, the listed ``fraction`` is the muscle's mean); per tendon truss set
@@ -35,7 +35,7 @@ from myomesh.mesh import Mesh
 
 BONE = {"type": "neo_hookean", "E": 17000.0, "nu": 0.3}
 MUSCLE = {"phi": 0.8, "E_E": 0.05}
-MUSCLE_MATRIX = {"shear_modulus": 0.015, "bulk_modulus": 15.0}   # pipelines/arm.py
+MUSCLE_MATRIX = {"shear_modulus": 0.15, "bulk_modulus": 15.0}   # also the arm model's
 LIBRARY = ("type_I", "type_IIa", "type_IIx", "generic")
 ACTIVATION = [[0.0, 0.0], [0.2, 1.0], [1.0, 1.0]]
 STEP = {"name": "isometric", "t_end": 1.0, "dt": 0.05}

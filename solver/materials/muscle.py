@@ -36,9 +36,10 @@ fibres stable where they lengthen on the descending limb of Gordon's curve, whos
 
 ``S_m, D_m`` is the connective matrix of :mod:`solver.materials.muscle_matrix`: shear modulus
 ``shear_modulus`` across the fibres (twice it along them) and bulk modulus ``bulk_modulus``,
-with no stiffness against a uniform fibre stretch. The paper gives the transverse directions the modulus E_E; a continuum at large strain needs a
-shear and a bulk modulus instead, and a matrix that is isotropic in fibre compression takes the
-active force away from a shortening muscle (docs/validation.md).
+with no stiffness against a uniform fibre stretch. The paper gives the transverse directions the
+modulus E_E; a continuum at large strain needs a shear and a bulk modulus instead, and a matrix
+that is isotropic in fibre compression takes the active force away from a shortening muscle
+(docs/validation.md).
 
 State per point: ``sigma_s`` (P, M) series stress per fibre type (MPa) and ``lam_p`` (P,) the
 fibre stretch, both at the start of the step; ``evaluate`` returns their trial values.
@@ -206,6 +207,12 @@ class HillMuscleSolid(HillMaterial):
                               "(mesh cell data 'fibre')")
         return ctx.fibre
 
+    def _fibre_stress(self, lam_f: np.ndarray, stress_active: np.ndarray):
+        """Nominal fibre stress ``P + P_t`` (P,) MPa of the 1-D law with the passive tension,
+        and ``dP_t/dlam_f`` (P,), at fibre stretch ``lam_f`` (P,) and series sum (P,)."""
+        P_t, dP_t = passive_tension(lam_f, self.passive)                   # (P,), (P,)
+        return total_fibre_stress(self.muscle, lam_f, stress_active)[0] + P_t, dP_t
+
     def evaluate(self, F: np.ndarray, state: dict, ctx: PointContext):
         """S (P,3,3), D (P,3,3,3,3) MPa and the trial state, for F (P,3,3)."""
         a0 = self._fibre(ctx)                                              # (P,3)
@@ -214,8 +221,7 @@ class HillMuscleSolid(HillMaterial):
         up, new_state = self.update(lam_p, state, ctx)
         S, D = matrix_response(F, a0, self.mu, self.bulk)                  # (P,3,3), (P,3,3,3,3)
         aa = np.einsum("pI,pJ->pIJ", a0, a0)                               # (P,3,3)
-        P_t, dP_t = passive_tension(lam_f, self.passive)                   # (P,), (P,)
-        P = total_fibre_stress(self.muscle, lam_f, up.stress_active)[0] + P_t  # (P,)
+        P, dP_t = self._fibre_stress(lam_f, up.stress_active)              # (P,), (P,)
         dP = total_fibre_tangent(self.muscle, self.prestretch * up.dstress_active_dlam) + dP_t
         S += (P / lam_f)[:, None, None] * aa
         d_ff = dP / lam_f**2 - P / lam_f**3                                # (P,)
@@ -227,8 +233,7 @@ class HillMuscleSolid(HillMaterial):
         a0 = self._fibre(ctx)                                              # (P,3)
         lam_f = fibre_stretch(F, a0)                                       # (P,)
         S, _ = matrix_response(F, a0, self.mu, self.bulk)                  # (P,3,3)
-        P = (total_fibre_stress(self.muscle, lam_f, self.series_sum(state, ctx))[0]
-             + passive_tension(lam_f, self.passive)[0])                    # (P,)
+        P = self._fibre_stress(lam_f, self.series_sum(state, ctx))[0]      # (P,)
         return S + (P / lam_f)[:, None, None] * np.einsum("pI,pJ->pIJ", a0, a0)
 
     def point_outputs(self, F: np.ndarray, state: dict, ctx: PointContext) -> dict:

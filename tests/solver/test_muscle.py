@@ -17,6 +17,12 @@ FIBRE_TYPES = [{"name": "slow", "library": "type_I", "fraction": 0.6},
                {"name": "fast", "library": "type_IIx", "fraction": 0.4}]
 
 
+# Uniaxial stretch of the unit cube along x with free lateral faces: x fixed on both x faces
+# (the right one is driven), y and z held at one node each against rigid motion.
+UNIAXIAL_RIGHT = [1, 2, 5, 6]
+UNIAXIAL_FREE = np.array(sorted(set(range(24)) - ({3 * n for n in (0, 3, 4, 7, 1, 2, 5, 6)}
+                                                   | {1, 2, 3 * 3 + 2, 3 * 4 + 1})))
+
 def muscle(**extra):
     values = {"phi": 0.8, "E_E": 0.02, "shear_modulus": 0.007, "bulk_modulus": 0.07,
               "fibre_types": FIBRE_TYPES} | extra
@@ -127,9 +133,7 @@ def test_isometric_tetanus_single_element_reaches_sigma0_times_phi():
     # reaction per reference area reaches
     # phi * sum phi^i sigma0^i g(1) = 0.8 * 0.3 MPa; the Hill law's own isometric steady state.
     block = Hex8Block(UNIT_CUBE, np.arange(8)[None], muscle(), fibre=[[1.0, 0, 0]])
-    left, right = [0, 3, 4, 7], [1, 2, 5, 6]
-    fixed = {3 * n for n in left + right} | {1, 2, 3 * 3 + 2, 3 * 4 + 1}
-    free = np.array(sorted(set(range(24)) - fixed))
+    free = UNIAXIAL_FREE
     state = [block.initial_state()]
     u = np.zeros((8, 3))
     for _ in range(30):
@@ -138,7 +142,7 @@ def test_isometric_tetanus_single_element_reaches_sigma0_times_phi():
     f = block.evaluate(u, state[0], 0.01, 1.0).fe[0].reshape(8, 3)
     passive = Hex8Block(UNIT_CUBE, np.arange(8)[None], muscle(), fibre=[[1.0, 0, 0]])
     f_passive = passive.evaluate(u, passive.initial_state(), 0.01, 0.0).fe[0].reshape(8, 3)
-    active = (f - f_passive)[right, 0].sum()
+    active = (f - f_passive)[UNIAXIAL_RIGHT, 0].sum()
     assert active == pytest.approx(0.8 * 0.3, rel=1e-3)
 
 
@@ -152,14 +156,12 @@ def test_passive_fibre_tension_uniaxial_closed_form(stretch):
     m = 0.3
     block = Hex8Block(UNIT_CUBE, np.arange(8)[None], muscle(passive_modulus=m),
                       fibre=[[1.0, 0, 0]])
-    left, right = [0, 3, 4, 7], [1, 2, 5, 6]
-    fixed = {3 * n for n in left + right} | {1, 2, 3 * 3 + 2, 3 * 4 + 1}
-    free = np.array(sorted(set(range(24)) - fixed))
+    free = UNIAXIAL_FREE
     u = np.zeros((8, 3))
-    u[right, 0] = stretch - 1.0
+    u[UNIAXIAL_RIGHT, 0] = stretch - 1.0
     u, _, _ = newton_solve([block], 8, u, free, dt=0.01, activations=[0.0])
     fe = block.evaluate(u, block.initial_state(), 0.01, 0.0).fe[0].reshape(8, 3)
-    force = fe[right, 0].sum()
+    force = fe[UNIAXIAL_RIGHT, 0].sum()
     e = stretch - 1.0
     tension = 0.0 if e <= 0 else m * e**2 / 0.1 if e <= 0.05 else m * (e - 0.025)
     assert force == pytest.approx((1 - 0.8) * 0.02 * e + tension, rel=1e-9, abs=1e-12)
