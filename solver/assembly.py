@@ -40,6 +40,34 @@ def scatter_matrix(ke, nodes, rank, indptr, data):
 
 
 @njit(cache=True, fastmath=False)
+def scatter_pairs(kp, e0, n_c, nodes, rank, indptr, data):
+    """``scatter_matrix`` of elements ``e0 .. e0 + n_c`` given by their upper node-pair blocks
+    ``kp`` (c,36,3,3) p i k (pairs a <= b of 8 nodes, a-major): block ``(a, b)`` goes to node
+    rows a and, transposed, b (rows of node n are ``3 deg(n)`` apart in ``data``)."""
+    for c in range(n_c):
+        e = e0 + c
+        p = 0
+        for a in range(8):
+            na = nodes[e, a]
+            row_a = indptr[3 * na]
+            step_a = indptr[3 * na + 1] - row_a
+            for b in range(a, 8):
+                base = row_a + 3 * rank[e, a, b]
+                for i in range(3):
+                    for k in range(3):
+                        data[base + i * step_a + k] += kp[c, p, i, k]
+                if b != a:
+                    nb = nodes[e, b]
+                    row_b = indptr[3 * nb]
+                    step_b = indptr[3 * nb + 1] - row_b
+                    base = row_b + 3 * rank[e, b, a]
+                    for k in range(3):
+                        for i in range(3):
+                            data[base + k * step_b + i] += kp[c, p, i, k]
+                p += 1
+
+
+@njit(cache=True, fastmath=False)
 def scatter_vector(fe, nodes, f):
     """``f[3 nodes[e,a] + i] += fe[e, 3a+i]``."""
     for e in range(nodes.shape[0]):
@@ -134,8 +162,11 @@ class Assembler:
             pos = np.searchsorted(unique, key)                             # (E,m,m)
             self.ranks.append((pos - ptr[nodes][:, :, None]).astype(np.int32))
         self.nnz = nnz
-        self.buffers = [(np.empty((len(nd), 3 * nd.shape[1], 3 * nd.shape[1])),
-                         np.empty((len(nd), 3 * nd.shape[1]))) for nd in self.nodes]
+        # blocks with ``pair_chunks`` (hex8) need only fe; the others a reused (ke, fe)
+        self.buffers = [(None if hasattr(b, "pair_chunks") else
+                         np.empty((len(nd), 3 * nd.shape[1], 3 * nd.shape[1])),
+                         np.empty((len(nd), 3 * nd.shape[1])))
+                        for b, nd in zip(self.blocks, self.nodes)]
         self._reduction: FreeDofReduction | None = None
 
     def reduction(self, free: np.ndarray) -> FreeDofReduction:
@@ -161,11 +192,17 @@ class Assembler:
         trial, det_min = [], []
         for block, nodes, rank, buffers, state, act in zip(self.blocks, self.nodes, self.ranks,
                                                            self.buffers, states, activations):
-            ev = block.evaluate(u, state, dt, act, out=buffers)
-            scatter_matrix(ev.ke, nodes, rank, self.indptr, data)
-            scatter_vector(ev.fe, nodes, f_int)
-            trial.append(ev.state)
-            det_min.append(ev.det_f_min)
+            if buffers[0] is None:
+                fe, dmin, state_trial = buffers[1], np.empty(len(nodes)), {}
+                for e0, e1, kp in block.pair_chunks(u, state, dt, act, fe, dmin, state_trial):
+                    scatter_pairs(kp, e0, e1 - e0, nodes, rank, self.indptr, data)
+            else:
+                ev = block.evaluate(u, state, dt, act, out=buffers)
+                scatter_matrix(ev.ke, nodes, rank, self.indptr, data)
+                fe, dmin, state_trial = ev.fe, ev.det_f_min, ev.state
+            scatter_vector(fe, nodes, f_int)
+            trial.append(state_trial)
+            det_min.append(dmin)
         K = sp.csr_matrix((data, self.indices, self.indptr),
                           shape=(3 * self.n_nodes, 3 * self.n_nodes), copy=False)
         K.has_sorted_indices = True

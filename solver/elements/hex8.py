@@ -85,7 +85,9 @@ from solver.materials.elastic import elastic_point_tangent
 VOIGT_I = np.array([0, 1, 2, 0, 1, 0])   # Voigt order 00, 11, 22, 01, 12, 02
 VOIGT_J = np.array([0, 1, 2, 1, 2, 2])
 CHUNK = 4096                              # elements per material call
+PAIR_CHUNK = 128                          # elements per kernel call: (128,36,3,3) pairs, 330 kB
 THREAD_BLOCK = 64                         # elements per buffer set inside the kernels
+PAIR_A, PAIR_B = (np.array(v) for v in zip(*[(a, b) for a in range(8) for b in range(a, 8)]))
 NO_POINTS_S = np.empty((0, 8, 3, 3))      # S, D arguments of a kernel that evaluates a point law
 NO_POINTS_D = np.empty((0, 8, 3, 3, 3, 3))
 
@@ -182,17 +184,19 @@ def _first_elasticity(Fb, Sq, Dq, Y, A):
 
 
 @njit(cache=True, fastmath={"contract"}, parallel=True)
-def element_tangents(G, W, u, cells, e0, n_c, fbar, law, lam, mu, S, D, ke, fe, det_min):
-    """Element stiffness ``ke[e0+c]`` (24,24), internal force ``fe[e0+c]`` (24,) and
-    ``det_min[e0+c]`` for ``c < n_c``. The material response at Fbar is ``S`` (n_c,8,3,3),
+def element_tangents(G, W, u, cells, e0, n_c, fbar, law, lam, mu, S, D, kp, fe, det_min):
+    """Upper node-pair blocks ``kp[c]`` (36,3,3) p i k of the stiffness, internal force
+    ``fe[e0+c]`` (24,) and ``det_min[e0+c]`` of elements ``e0 + c``, ``c < n_c``; pair ``p``
+    runs over ``a`` then ``b >= a`` (:data:`PAIR_A`, :data:`PAIR_B`) and holds ``K_ab,ik``
+    (diagonal blocks exactly symmetric). The material response at Fbar is ``S`` (n_c,8,3,3),
     ``D`` (n_c,8,3,3,3,3) when ``law == 0``; otherwise the stateless point law ``law`` of
     :func:`solver.materials.elastic.elastic_point_tangent` (Lame ``lam``, ``mu`` MPa) gives S
     and the first elasticity tensor A here, at each Gauss point, and ``S``, ``D`` are not read.
 
     Each point adds ``K_ab,ik = G_aJ At_iJkL G_bL`` with one effective 9x9 tensor ``At``
-    ("Kernel" in the module docstring), contracted with the node index b innermost and
-    contiguous (``U`` (3,2,3,3,4) J h i k b4, ``K`` (8,2,3,3,4) a h i k b4, b = 4 h + b4):
-    AVX2 FMAs. F-bar's ``gbar`` terms are added once per element."""
+    ("Kernel" in the module docstring), stored as ``AT`` (3,3,9) J L ik, contracted as
+    ``U`` (3,8,9) J b ik then ``K`` (8,8,9) a b ik over ``b >= a`` only (contiguous rows
+    ``K[a, a:]``: AVX2 FMAs). F-bar's ``gbar`` terms are added once per element."""
     for blk in prange((n_c + THREAD_BLOCK - 1) // THREAD_BLOCK):
         ue = np.empty((8, 3))                                              # (8,3) a i
         Fq = np.empty((8, 3, 3))                                           # (8,3,3) q i J
@@ -202,6 +206,7 @@ def element_tangents(G, W, u, cells, e0, n_c, fbar, law, lam, mu, S, D, ke, fe, 
         Fbq = np.empty((8, 3, 3))                                          # (8,3,3) q i J
         Sp = np.empty((8, 3, 3))                                           # (8,3,3) q I J
         Ap = np.empty((8, 9, 9))                                           # (8,9,9) q iJ kL
+        AT = np.empty((3, 3, 9))                                           # (3,3,9) J L ik  At
         C = np.empty((3, 3))                                               # (3,3) scratch
         Ci = np.empty((3, 3))                                              # (3,3) scratch
         P = np.empty((3, 3))                                               # (3,3) i J
@@ -210,11 +215,9 @@ def element_tangents(G, W, u, cells, e0, n_c, fbar, law, lam, mu, S, D, ke, fe, 
         Q = np.empty((3, 3))                                               # (3,3) i J
         Z = np.empty((3, 3))                                               # (3,3) i J
         Y = np.empty((3, 3, 3, 3))                                         # (3,3,3,3) i J K L
-        GT = np.empty((3, 8))                                              # (3,8) L b
-        U = np.empty((3, 2, 3, 3, 4))                                      # (3,2,3,3,4) J h i k b4
-        K = np.empty((8, 2, 3, 3, 4))                                      # (8,2,3,3,4) a h i k b4
-        Uf = U.reshape(3, 72)                                              # (3,72) J hikb4
-        Kf = K.reshape(8, 72)                                              # (8,72) a hikb4
+        U = np.empty((3, 72))                                              # (3,72) J (b,i,k)
+        K = np.empty((8, 8, 3, 3))                                         # (8,8,3,3) a b i k
+        Kf = K.reshape(8, 72)                                              # (8,72) a (b,i,k)
         th = np.ones(8)                                                    # (8,) q theta
         gbar = np.empty((3, 8))                                            # (3,8) i a
         V = np.empty((3, 8))                                               # (3,8) i a
@@ -306,8 +309,8 @@ def element_tangents(G, W, u, cells, e0, n_c, fbar, law, lam, mu, S, D, ke, fe, 
                             kk, L = col // 3, col % 3
                             v = (t2w * A[r, col] + Hq[i, J_] * Z[kk, L] + Z[i, J_] * Hq[kk, L]
                                  + bet * Hq[kk, J_] * Hq[i, L])
-                            A[r, col] = v
-                            A[col, r] = v
+                            AT[J_, L, 3 * i + kk] = v
+                            AT[L, J_, 3 * kk + i] = v
                     for i in range(3):
                         for J_ in range(3):
                             R[i, J_] = tw * P[i, J_] - w * s / 3.0 * Hq[i, J_]
@@ -317,31 +320,25 @@ def element_tangents(G, W, u, cells, e0, n_c, fbar, law, lam, mu, S, D, ke, fe, 
                             V[i, a] += Gp[a, 0] * Q[i, 0] + Gp[a, 1] * Q[i, 1] + Gp[a, 2] * Q[i, 2]
                 else:
                     for r in range(9):
+                        i, J_ = r // 3, r % 3
                         for col in range(9):
-                            A[r, col] *= t2w
+                            AT[J_, col % 3, 3 * i + col // 3] = t2w * A[r, col]
                     for i in range(3):
                         for J_ in range(3):
                             R[i, J_] = w * P[i, J_]
                 for a in range(8):
                     for i in range(3):
                         f[a, i] += Gp[a, 0] * R[i, 0] + Gp[a, 1] * R[i, 1] + Gp[a, 2] * R[i, 2]
-                for L in range(3):
+                # U_J(b,ik) = At_iJkL G_bL, then K_a(b,ik) += G_aJ U_J(b,ik) for b >= a
+                for J_ in range(3):
                     for b in range(8):
-                        GT[L, b] = Gp[b, L]
-                # U_iJkb = At_iJkL G_bL, then K_aikb += G_aJ U_iJkb over the half blocks
-                # h = b // 4 that hold pairs b >= a (b innermost: AVX2)
-                for i in range(3):
-                    for J_ in range(3):
-                        for kk in range(3):
-                            a0 = A[3 * i + J_, 3 * kk]
-                            a1 = A[3 * i + J_, 3 * kk + 1]
-                            a2 = A[3 * i + J_, 3 * kk + 2]
-                            for b in range(8):
-                                U[J_, b // 4, i, kk, b % 4] = a0 * GT[0, b] + a1 * GT[1, b] + a2 * GT[2, b]
+                        g0, g1, g2 = Gp[b, 0], Gp[b, 1], Gp[b, 2]
+                        for m in range(9):
+                            U[J_, 9 * b + m] = AT[J_, 0, m] * g0 + AT[J_, 1, m] * g1 + AT[J_, 2, m] * g2
                 for a in range(8):
                     g0, g1, g2 = Gp[a, 0], Gp[a, 1], Gp[a, 2]
-                    for r in range(36 * (a // 4), 72):
-                        Kf[a, r] = Kf[a, r] + g0 * Uf[0, r] + g1 * Uf[1, r] + g2 * Uf[2, r]
+                    for r in range(9 * a, 72):
+                        Kf[a, r] = Kf[a, r] + g0 * U[0, r] + g1 * U[1, r] + g2 * U[2, r]
             if fbar:
                 # gbar (x) V + V (x) gbar + (sum_q hh / 9 - S3) gbar (x) gbar, and S3 gbar in f
                 kap = C0 / 9.0 - S3
@@ -350,19 +347,37 @@ def element_tangents(G, W, u, cells, e0, n_c, fbar, law, lam, mu, S, D, ke, fe, 
                         ga = gbar[i, a]
                         va = V[i, a]
                         f[a, i] += S3 * ga
-                        for kk in range(3):
-                            for b in range(a, 8):
-                                K[a, b // 4, i, kk, b % 4] += (ga * (V[kk, b] + kap * gbar[kk, b])
-                                                               + va * gbar[kk, b])
+                        for b in range(a, 8):
+                            for kk in range(3):
+                                K[a, b, i, kk] += (ga * (V[kk, b] + kap * gbar[kk, b])
+                                                   + va * gbar[kk, b])
             for a in range(8):
                 for i in range(3):
-                    r = 3 * a + i
-                    fe[e, r] = f[a, i]
-                    for b in range(a, 8):
+                    fe[e, 3 * a + i] = f[a, i]
+            p = 0
+            for a in range(8):
+                for b in range(a, 8):
+                    for i in range(3):
                         for kk in range(3):
-                            v = K[a, b // 4, i, kk, b % 4]
-                            ke[e, r, 3 * b + kk] = v
-                            ke[e, 3 * b + kk, r] = v
+                            # diagonal blocks: the lower triangle, mirrored (exactly symmetric)
+                            kp[c, p, i, kk] = K[a, b, max(i, kk), min(i, kk)] if a == b else K[a, b, i, kk]
+                    p += 1
+
+
+@njit(cache=True, fastmath=False)
+def pairs_to_dense(kp, e0, n_c, ke):
+    """``ke[e0+c]`` (24,24) from the upper node-pair blocks ``kp[c]`` (36,3,3), ``c < n_c``,
+    mirrored (exactly symmetric)."""
+    for c in range(n_c):
+        p = 0
+        for a in range(8):
+            for b in range(a, 8):
+                for i in range(3):
+                    for k in range(3):
+                        v = kp[c, p, i, k]
+                        ke[e0 + c, 3 * a + i, 3 * b + k] = v
+                        ke[e0 + c, 3 * b + k, 3 * a + i] = v
+                p += 1
 
 
 def element_buffers(n_el: int, n_dof: int, out) -> tuple[np.ndarray, np.ndarray]:
@@ -482,36 +497,55 @@ class Hex8Block:
 
         ``dt`` s is the step size, ``activation`` in [0, 1] at the end of the step. Returns a
         :class:`BlockEval`; ``state_committed`` is not modified. ``out = (ke, fe)`` are
-        optional preallocated (E,24,24), (E,24) buffers to write into (the assembler reuses
-        them across iterations, which saves the page faults of a fresh 4.6 kB/element array).
+        optional preallocated (E,24,24), (E,24) buffers to write into.
+        """
+        ke, fe = element_buffers(self.n_elements, 24, out)                 # (E,24,24), (E,24)
+        det_min = np.empty(self.n_elements)                                # (E,)
+        trial: dict = {}
+        for e0, e1, kp in self.pair_chunks(u, state_committed, dt, activation, fe, det_min,
+                                           trial):
+            pairs_to_dense(kp, e0, e1 - e0, ke)
+        return BlockEval(ke, fe, trial, det_min)
+
+    def pair_chunks(self, u: np.ndarray, state_committed: dict, dt: float, activation: float,
+                    fe: np.ndarray, det_min: np.ndarray, trial: dict):
+        """The tangent in cache-sized pieces: yields ``(e0, e1, kp)`` with the upper node-pair
+        blocks ``kp[:e1 - e0]`` (c,36,3,3) of elements ``e0 .. e1`` (pairs :data:`PAIR_A`,
+        :data:`PAIR_B`; the buffer is reused by the next piece). Fills ``fe`` (E,24) N,
+        ``det_min`` (E,) and ``trial`` (the trial state, arrays (E,8,...)) as it goes; the
+        assembler scatters each piece while it is in cache, so ``ke`` never goes through memory.
         """
         u = np.ascontiguousarray(u, dtype=np.float64)                      # (n,3)
         n_el = self.n_elements
-        ke, fe = element_buffers(n_el, 24, out)                            # (E,24,24), (E,24)
-        det_min = np.empty(n_el)                                           # (E,)
+        kp = np.empty((min(PAIR_CHUNK, n_el), 36, 3, 3))                   # (c,36,3,3)
         law = getattr(self.material, "point_law", 0)
         if law and not state_committed:
             # a stateless point law: evaluated inside the kernel, D never leaves the core
             lam, mu = self.material.point_params
-            element_tangents(self.G, self.W, u, self.cells, 0, n_el, self.fbar, law, lam, mu,
-                             NO_POINTS_S, NO_POINTS_D, ke, fe, det_min)
-            return BlockEval(ke, fe, {}, det_min)
-        trial = {k: np.empty_like(v) for k, v in state_committed.items()}
-        for e0 in range(0, n_el, CHUNK):
-            e1 = min(e0 + CHUNK, n_el)
-            Fb = np.empty((e1 - e0, 8, 3, 3))                              # (c,8,3,3)
-            modified_gradients(self.G, self.W, u, self.cells, e0, self.fbar, Fb, det_min[e0:e1])
-            chunk_state = {k: v[e0:e1].reshape(8 * (e1 - e0), *v.shape[2:])
+            for e0 in range(0, n_el, PAIR_CHUNK):
+                e1 = min(e0 + PAIR_CHUNK, n_el)
+                element_tangents(self.G, self.W, u, self.cells, e0, e1 - e0, self.fbar, law,
+                                 lam, mu, NO_POINTS_S, NO_POINTS_D, kp, fe, det_min)
+                yield e0, e1, kp
+            return
+        trial.update({k: np.empty_like(v) for k, v in state_committed.items()})
+        for m0 in range(0, n_el, CHUNK):
+            m1 = min(m0 + CHUNK, n_el)
+            Fb = np.empty((m1 - m0, 8, 3, 3))                              # (m,8,3,3)
+            modified_gradients(self.G, self.W, u, self.cells, m0, self.fbar, Fb, det_min[m0:m1])
+            chunk_state = {k: v[m0:m1].reshape(8 * (m1 - m0), *v.shape[2:])
                            for k, v in state_committed.items()}
             S, D, new = self.material.evaluate(Fb.reshape(-1, 3, 3), chunk_state,
-                                               self._context(e0, e1, dt, activation))
+                                               self._context(m0, m1, dt, activation))
             for k, v in new.items():
-                trial[k][e0:e1] = v.reshape(e1 - e0, 8, *v.shape[1:])
-            element_tangents(self.G, self.W, u, self.cells, e0, e1 - e0, self.fbar, 0, 0.0, 0.0,
-                             np.ascontiguousarray(S).reshape(e1 - e0, 8, 3, 3),
-                             np.ascontiguousarray(D).reshape(e1 - e0, 8, 3, 3, 3, 3), ke, fe,
-                             det_min)
-        return BlockEval(ke, fe, trial, det_min)
+                trial[k][m0:m1] = v.reshape(m1 - m0, 8, *v.shape[1:])
+            S = np.ascontiguousarray(S).reshape(m1 - m0, 8, 3, 3)          # (m,8,3,3)
+            D = np.ascontiguousarray(D).reshape(m1 - m0, 8, 3, 3, 3, 3)    # (m,8,3,3,3,3)
+            for e0 in range(m0, m1, PAIR_CHUNK):
+                e1 = min(e0 + PAIR_CHUNK, m1)
+                element_tangents(self.G, self.W, u, self.cells, e0, e1 - e0, self.fbar, 0, 0.0,
+                                 0.0, S[e0 - m0:e1 - m0], D[e0 - m0:e1 - m0], kp, fe, det_min)
+                yield e0, e1, kp
 
     def outputs(self, u: np.ndarray, state: dict) -> dict[str, np.ndarray]:
         """Cell fields for results (means over the 8 Gauss points).
