@@ -65,20 +65,30 @@ def attachment_candidates(mesh: Mesh, bone_hexes: np.ndarray, *, bone: str,
     """Bone surface nodes a tendon may attach to.
 
     - default: every surface node of the bone;
-    - ``point_mm`` and ``radius_mm``: those within the radius of the point (a landmark);
+    - ``point_mm`` and ``radius_mm`` (a landmark, e.g. the radial tuberosity): the insertion's
+      footprint, the surface nodes within one median bone edge of the one nearest the point;
+      none of them may lie farther than ``radius_mm`` from it. (Taking every node within the
+      radius let each truss pick the candidate nearest the muscle, up to a radius short of the
+      landmark: 13 mm short on the phantom's radius at a 15 mm radius.)
     - ``via_hexes`` (a tendon label's hexes): the bone surface nodes the tendon label touches
       (within ``tol_mm``); if it touches none, those nearest (within one median bone edge of
       the closest) to the tendon node farthest from ``end_centroid``.
     """
     faces, _ = boundary_faces(mesh.hexes[bone_hexes])
     surface = np.unique(faces)
+    edge = float(np.median(np.linalg.norm(mesh.nodes[faces[:, 1]] - mesh.nodes[faces[:, 0]],
+                                          axis=1)))
+
+    def footprint(point: np.ndarray) -> np.ndarray:
+        d = np.linalg.norm(mesh.nodes[surface] - point, axis=1)                  # (s,)
+        return surface[d <= min(d.min() + edge, np.inf if radius_mm is None else radius_mm)]
+
     if point_mm is not None:
         d = np.linalg.norm(mesh.nodes[surface] - np.asarray(point_mm, float), axis=1)
-        picked = surface[d <= radius_mm]
-        if picked.size == 0:
+        if not d.min() <= radius_mm:
             raise MeshingError(f"no surface node of bone {bone!r} lies within {radius_mm:g} mm "
                                f"of {np.round(point_mm, 2).tolist()} (nearest: {d.min():.3g} mm)")
-        return picked
+        return footprint(np.asarray(point_mm, float))
     if via_hexes is None:
         return surface
     tendon_nodes = np.unique(mesh.hexes[via_hexes])
@@ -88,9 +98,7 @@ def attachment_candidates(mesh: Mesh, bone_hexes: np.ndarray, *, bone: str,
     if touching.size:
         return touching
     far = tendon_nodes[np.argmax(np.linalg.norm(mesh.nodes[tendon_nodes] - end_centroid, axis=1))]
-    d = np.linalg.norm(mesh.nodes[surface] - mesh.nodes[far], axis=1)
-    edge = np.linalg.norm(mesh.nodes[faces[:, 1]] - mesh.nodes[faces[:, 0]], axis=1)
-    return surface[d <= d.min() + np.median(edge)]
+    return footprint(mesh.nodes[far])
 
 
 def tendon_trusses(mesh: Mesh, muscle_hexes: np.ndarray, end_nodes: np.ndarray,

@@ -57,7 +57,8 @@ from myomesh.configio import Section
 from myomesh.errors import ConfigError, SolverError
 from solver.fiber_history import read_fibre_type as read_fibre_type_entry, read_gordon
 from solver.materials.base import ErrorFactory, Material, Param, PointContext, register
-from solver.materials.muscle_matrix import matrix_response
+from solver.materials.muscle_matrix import (add_fibre_stress, fibre_stretch, matrix_response,
+                                            reference_fibre)
 from solver.materials.hill import (DEFAULT_GORDON, HillMuscle, hill_update, total_fibre_stress,
                                    total_fibre_tangent)
 
@@ -174,11 +175,6 @@ def passive_tension(lam_f: np.ndarray, modulus: float) -> tuple[np.ndarray, np.n
     return P, dP
 
 
-def fibre_stretch(F: np.ndarray, a0: np.ndarray) -> np.ndarray:
-    """``sqrt(a0.C.a0) = |F a0|`` (P,) for ``F`` (P,3,3), ``a0`` (P,3)."""
-    return np.linalg.norm(np.einsum("piJ,pJ->pi", F, a0), axis=1)          # (P,)
-
-
 @register
 class HillMuscleSolid(HillMaterial):
     """3-D Hill muscle: the 1-D law along a0 plus a shear-and-volume connective matrix."""
@@ -201,12 +197,6 @@ class HillMuscleSolid(HillMaterial):
         self.bulk = values["bulk_modulus"]
         self.passive = values["passive_modulus"]
 
-    def _fibre(self, ctx: PointContext) -> np.ndarray:
-        if ctx.fibre is None:
-            raise SolverError(f"material {self.name!r} needs a fibre direction per element "
-                              "(mesh cell data 'fibre')")
-        return ctx.fibre
-
     def _fibre_stress(self, lam_f: np.ndarray, stress_active: np.ndarray):
         """Nominal fibre stress ``P + P_t`` (P,) MPa of the 1-D law with the passive tension,
         and ``dP_t/dlam_f`` (P,), at fibre stretch ``lam_f`` (P,) and series sum (P,)."""
@@ -215,26 +205,23 @@ class HillMuscleSolid(HillMaterial):
 
     def evaluate(self, F: np.ndarray, state: dict, ctx: PointContext):
         """S (P,3,3), D (P,3,3,3,3) MPa and the trial state, for F (P,3,3)."""
-        a0 = self._fibre(ctx)                                              # (P,3)
+        a0 = reference_fibre(self.name, ctx)                               # (P,3)
         lam_f = fibre_stretch(F, a0)                                       # (P,)
         lam_p = self.prestretch * lam_f                                    # (P,)
         up, new_state = self.update(lam_p, state, ctx)
         S, D = matrix_response(F, a0, self.mu, self.bulk)                  # (P,3,3), (P,3,3,3,3)
-        aa = np.einsum("pI,pJ->pIJ", a0, a0)                               # (P,3,3)
         P, dP_t = self._fibre_stress(lam_f, up.stress_active)              # (P,), (P,)
         dP = total_fibre_tangent(self.muscle, self.prestretch * up.dstress_active_dlam) + dP_t
-        S += (P / lam_f)[:, None, None] * aa
-        d_ff = dP / lam_f**2 - P / lam_f**3                                # (P,)
-        D += d_ff[:, None, None, None, None] * np.einsum("pIJ,pKL->pIJKL", aa, aa)
+        add_fibre_stress(S, D, a0, lam_f, P, dP)
         return S, D, new_state
 
     def stress(self, F: np.ndarray, state: dict, ctx: PointContext) -> np.ndarray:
         """S (P,3,3) at the converged state (no Hill update)."""
-        a0 = self._fibre(ctx)                                              # (P,3)
+        a0 = reference_fibre(self.name, ctx)                               # (P,3)
         lam_f = fibre_stretch(F, a0)                                       # (P,)
         S, _ = matrix_response(F, a0, self.mu, self.bulk)                  # (P,3,3)
-        P = self._fibre_stress(lam_f, self.series_sum(state, ctx))[0]      # (P,)
-        return S + (P / lam_f)[:, None, None] * np.einsum("pI,pJ->pIJ", a0, a0)
+        add_fibre_stress(S, None, a0, lam_f, self._fibre_stress(lam_f, self.series_sum(state, ctx))[0])
+        return S
 
     def point_outputs(self, F: np.ndarray, state: dict, ctx: PointContext) -> dict:
         return self.active_outputs(state, ctx)

@@ -35,11 +35,18 @@ the active force in compression). In the rewritten form used below
 
 with the invariant derivatives written out in :func:`matrix_response`; ``I(C^-1)`` is the
 symmetric tensor ``d C^-1 / dC = -1/2 (Ci_IK Ci_JL + Ci_IL Ci_JK)`` taken with a minus sign.
+
+A nominal fibre stress ``P(lam_f)`` (MPa per reference area, ``lam_f = sqrt(a0.C.a0)``) along
+``a0`` adds (:func:`add_fibre_stress`; the solids ``hill_muscle`` and ``tendon_solid`` use it)::
+
+    S += (P / lam_f) a0 (x) a0,   D += (dP/dlam_f / lam_f^2 - P / lam_f^3) a0 (x) a0 (x) a0 (x) a0
 """
 
 from __future__ import annotations
 
 import numpy as np
+
+from myomesh.errors import SolverError
 
 
 def _sym_product(X: np.ndarray) -> np.ndarray:
@@ -93,3 +100,29 @@ def matrix_response(F: np.ndarray, a0: np.ndarray, mu: float,
            - mu * d2h
            + bulk / 4.0 * (outer(Ci, Ci) - e4(ln_i3) * sym_ci))            # (P,3,3,3,3)
     return 2.0 * dW, 4.0 * d2W
+
+
+def reference_fibre(material: str, ctx) -> np.ndarray:
+    """The per-point reference fibre directions ``ctx.fibre`` (P,3) a fibre-reinforced solid
+    needs, or a SolverError naming the material."""
+    if ctx.fibre is None:
+        raise SolverError(f"material {material!r} needs a fibre direction per element "
+                          "(mesh cell data 'fibre')")
+    return ctx.fibre
+
+
+def fibre_stretch(F: np.ndarray, a0: np.ndarray) -> np.ndarray:
+    """``lam_f = sqrt(a0.C.a0) = |F a0|`` (P,) for ``F`` (P,3,3), ``a0`` (P,3)."""
+    return np.linalg.norm(np.einsum("piJ,pJ->pi", F, a0), axis=1)          # (P,)
+
+
+def add_fibre_stress(S: np.ndarray, D: np.ndarray | None, a0: np.ndarray, lam_f: np.ndarray,
+                     P: np.ndarray, dP: np.ndarray | None = None) -> None:
+    """Add the nominal fibre stress ``P`` (P,) MPa at fibre stretch ``lam_f`` (P,) along ``a0``
+    (P,3) to ``S`` (P,3,3), and with its slope ``dP`` (P,) MPa to ``D`` (P,3,3,3,3), in place
+    (module docstring). ``D`` None: the stress only."""
+    aa = np.einsum("pI,pJ->pIJ", a0, a0)                                   # (P,3,3)
+    S += (P / lam_f)[:, None, None] * aa
+    if D is not None:
+        d_ff = dP / lam_f**2 - P / lam_f**3                                # (P,)
+        D += d_ff[:, None, None, None, None] * np.einsum("pIJ,pKL->pIJKL", aa, aa)

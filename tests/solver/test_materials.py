@@ -127,6 +127,51 @@ def test_single_element_uniaxial_neo_hookean_matches_closed_form(formulation, st
     assert reaction == pytest.approx(neo_hookean_uniaxial(stretch, mat.lam, mat.mu), rel=1e-9)
 
 
+def test_tendon_solid_tangent_matches_finite_differences_of_s():
+    # as for the elastic laws (h = 1e-6, central differences on C), with fibres in random
+    # directions and states in fibre tension and compression
+    mat = solid("tendon_solid", E=1200.0, shear_modulus=0.15, bulk_modulus=15.0)
+    F = random_f(6, seed=3)
+    rng = np.random.default_rng(4)
+    a0 = rng.standard_normal((6, 3))
+    ctx = PointContext(0.1, np.zeros(6), fibre=a0 / np.linalg.norm(a0, axis=1)[:, None])
+    S, D, state = mat.evaluate(F, {}, ctx)
+    assert state == {}
+    C = np.einsum("pkI,pkJ->pIJ", F, F)
+
+    def stress(C):
+        w, V = np.linalg.eigh(C)
+        return mat.evaluate(np.einsum("pij,pj,pkj->pik", V, np.sqrt(w), V), {}, ctx)[0]
+
+    h = 1e-6
+    for K in range(3):
+        for L in range(3):
+            dC = np.zeros((3, 3))
+            dC[K, L] += h
+            dC[L, K] += h
+            fd = (stress(C + dC) - stress(C - dC)) / (2 * h)
+            assert np.abs(fd - D[:, :, :, K, L]).max() < 1e-6 * np.abs(D).max()
+    assert np.allclose(D, np.einsum("pIJKL->pKLIJ", D), atol=1e-9)
+
+
+@pytest.mark.parametrize("stretch", [0.97, 1.04])
+def test_single_element_tendon_solid_carries_the_truss_force(stretch):
+    # The unit cube of the neo-Hookean test with a0 = e1: the matrix is free in a fibre stretch
+    # with equal lateral contraction, which free lateral faces allow, so the reaction is the
+    # tendon truss force E (lam - 1) x 1 mm^2, to Newton tolerance.
+    mat = solid("tendon_solid", E=1200.0, shear_modulus=0.15, bulk_modulus=15.0)
+    block = Hex8Block(UNIT_CUBE, np.arange(8)[None], mat, formulation="fbar",
+                      fibre=np.array([[1.0, 0.0, 0.0]]))
+    u = np.zeros((8, 3))
+    left, right = [0, 3, 4, 7], [1, 2, 5, 6]
+    u[right, 0] = stretch - 1.0
+    fixed = {3 * n for n in left + right} | {1, 2, 3 * 3 + 2, 3 * 4 + 1}
+    free = np.array(sorted(set(range(24)) - fixed))
+    u, _, _ = newton_solve([block], 8, u, free)
+    reaction = block.evaluate(u, {}, 1.0, 0.0).fe[0].reshape(8, 3)[right, 0].sum()
+    assert reaction == pytest.approx(1200.0 * (stretch - 1.0), rel=1e-9)
+
+
 def test_tendon_laws_and_their_tangents():
     lin = make_material("tendon_linear", {"E": 1200.0}, ERR)
     toe = make_material("tendon_toe", {"E": 1200.0, "toe_strain": 0.02, "toe_curvature": 3.0},
@@ -171,5 +216,5 @@ def test_bad_material_parameters_name_the_deck_path_and_parameter(name, values, 
 def test_registry_lists_every_material_with_kind():
     names = material_names()
     assert {"neo_hookean", "st_venant_kirchhoff", "hill_muscle", "hill_truss", "tendon_linear",
-            "tendon_toe"} <= set(names)
+            "tendon_toe", "tendon_solid"} <= set(names)
     assert set(material_names("truss")) == {"hill_truss", "tendon_linear", "tendon_toe"}
