@@ -183,6 +183,23 @@ def _first_elasticity(Fb, Sq, Dq, Y, A):
             A[col, r] = v
 
 
+@njit(cache=True, fastmath={"contract"}, inline="always")
+def _effective_tensor(A, t2w, H, Z, bet):
+    """F-bar's ``At_iJkL = t2w A_iJkL + H_iJ Z_kL + Z_iJ H_kL + bet H_kJ H_iL`` (9,9) in place,
+    from ``H``, ``Z`` (3,3). Row by row with the row's factors in scalars (stores to ``A``
+    force reloads of anything read from memory: numba's arrays may alias)."""
+    for i in range(3):
+        for J in range(3):
+            r = 3 * i + J
+            hr, zr = H[i, J], Z[i, J]
+            b0, b1, b2 = bet * H[0, J], bet * H[1, J], bet * H[2, J]
+            for L in range(3):
+                hl = H[i, L]
+                A[r, L] = t2w * A[r, L] + hr * Z[0, L] + zr * H[0, L] + b0 * hl
+                A[r, 3 + L] = t2w * A[r, 3 + L] + hr * Z[1, L] + zr * H[1, L] + b1 * hl
+                A[r, 6 + L] = t2w * A[r, 6 + L] + hr * Z[2, L] + zr * H[2, L] + b2 * hl
+
+
 @njit(cache=True, fastmath={"contract"}, parallel=True)
 def element_tangents(G, W, u, cells, e0, n_c, fbar, law, lam, mu, S, D, kp, fe, det_min):
     """Upper node-pair blocks ``kp[c]`` (36,3,3) p i k of the stiffness, internal force
@@ -206,7 +223,6 @@ def element_tangents(G, W, u, cells, e0, n_c, fbar, law, lam, mu, S, D, kp, fe, 
         Fbq = np.empty((8, 3, 3))                                          # (8,3,3) q i J
         Sp = np.empty((8, 3, 3))                                           # (8,3,3) q I J
         Ap = np.empty((8, 9, 9))                                           # (8,9,9) q iJ kL
-        AT = np.empty((3, 3, 9))                                           # (3,3,9) J L ik  At
         C = np.empty((3, 3))                                               # (3,3) scratch
         Ci = np.empty((3, 3))                                              # (3,3) scratch
         P = np.empty((3, 3))                                               # (3,3) i J
@@ -215,7 +231,7 @@ def element_tangents(G, W, u, cells, e0, n_c, fbar, law, lam, mu, S, D, kp, fe, 
         Q = np.empty((3, 3))                                               # (3,3) i J
         Z = np.empty((3, 3))                                               # (3,3) i J
         Y = np.empty((3, 3, 3, 3))                                         # (3,3,3,3) i J K L
-        U = np.empty((3, 72))                                              # (3,72) J (b,i,k)
+        U = np.empty((6, 72))                                              # (6,72) qJ (b,i,k)
         K = np.empty((8, 8, 3, 3))                                         # (8,8,3,3) a b i k
         Kf = K.reshape(8, 72)                                              # (8,72) a (b,i,k)
         th = np.ones(8)                                                    # (8,) q theta
@@ -303,14 +319,8 @@ def element_tangents(G, W, u, cells, e0, n_c, fbar, law, lam, mu, S, D, kp, fe, 
                         for J_ in range(3):
                             Z[i, J_] = cm * Mm[i, J_] + 0.5 * gam * Hq[i, J_]
                     # At = t2w A + cm (H (x) Mm + Mm (x) H) + gam H (x) H + bet H_kJ H_iL
-                    for r in range(9):
-                        i, J_ = r // 3, r % 3
-                        for col in range(r, 9):
-                            kk, L = col // 3, col % 3
-                            v = (t2w * A[r, col] + Hq[i, J_] * Z[kk, L] + Z[i, J_] * Hq[kk, L]
-                                 + bet * Hq[kk, J_] * Hq[i, L])
-                            AT[J_, L, 3 * i + kk] = v
-                            AT[L, J_, 3 * kk + i] = v
+                    _effective_tensor(A, t2w, Hq, Z, bet)
+                    gs = 1.0
                     for i in range(3):
                         for J_ in range(3):
                             R[i, J_] = tw * P[i, J_] - w * s / 3.0 * Hq[i, J_]
@@ -319,26 +329,33 @@ def element_tangents(G, W, u, cells, e0, n_c, fbar, law, lam, mu, S, D, kp, fe, 
                         for a in range(8):
                             V[i, a] += Gp[a, 0] * Q[i, 0] + Gp[a, 1] * Q[i, 1] + Gp[a, 2] * Q[i, 2]
                 else:
-                    for r in range(9):
-                        i, J_ = r // 3, r % 3
-                        for col in range(9):
-                            AT[J_, col % 3, 3 * i + col // 3] = t2w * A[r, col]
+                    gs = t2w                                               # At = t2w A
                     for i in range(3):
                         for J_ in range(3):
                             R[i, J_] = w * P[i, J_]
                 for a in range(8):
                     for i in range(3):
                         f[a, i] += Gp[a, 0] * R[i, 0] + Gp[a, 1] * R[i, 1] + Gp[a, 2] * R[i, 2]
-                # U_J(b,ik) = At_iJkL G_bL, then K_a(b,ik) += G_aJ U_J(b,ik) for b >= a
+                # U_J(b,ik) = gs A_iJkL G_bL of points q - 1, q; then K_a(b,ik) += G_aJ U_J(b,ik)
+                # for b >= a, both points in one pass
+                o = 3 * (q % 2)
                 for J_ in range(3):
                     for b in range(8):
-                        g0, g1, g2 = Gp[b, 0], Gp[b, 1], Gp[b, 2]
-                        for m in range(9):
-                            U[J_, 9 * b + m] = AT[J_, 0, m] * g0 + AT[J_, 1, m] * g1 + AT[J_, 2, m] * g2
+                        g0, g1, g2 = gs * Gp[b, 0], gs * Gp[b, 1], gs * Gp[b, 2]
+                        for i in range(3):
+                            for kk in range(3):
+                                U[o + J_, 9 * b + 3 * i + kk] = (A[3 * i + J_, 3 * kk] * g0
+                                                                 + A[3 * i + J_, 3 * kk + 1] * g1
+                                                                 + A[3 * i + J_, 3 * kk + 2] * g2)
+                if q % 2 == 0:
+                    continue
+                Go = Ge[q - 1]                                             # (8,3) a J
                 for a in range(8):
-                    g0, g1, g2 = Gp[a, 0], Gp[a, 1], Gp[a, 2]
+                    g0, g1, g2 = Go[a, 0], Go[a, 1], Go[a, 2]
+                    h0, h1, h2 = Gp[a, 0], Gp[a, 1], Gp[a, 2]
                     for r in range(9 * a, 72):
-                        Kf[a, r] = Kf[a, r] + g0 * U[0, r] + g1 * U[1, r] + g2 * U[2, r]
+                        Kf[a, r] = (Kf[a, r] + g0 * U[0, r] + g1 * U[1, r] + g2 * U[2, r]
+                                    + h0 * U[3, r] + h1 * U[4, r] + h2 * U[5, r])
             if fbar:
                 # gbar (x) V + V (x) gbar + (sum_q hh / 9 - S3) gbar (x) gbar, and S3 gbar in f
                 kap = C0 / 9.0 - S3
