@@ -214,6 +214,7 @@ def element_tangents(G, W, u, cells, e0, n_c, fbar, law, lam, mu, S, D, kp, fe, 
     ("Kernel" in the module docstring), stored as ``AT`` (3,3,9) J L ik, contracted as
     ``U`` (3,8,9) J b ik then ``K`` (8,8,9) a b ik over ``b >= a`` only (contiguous rows
     ``K[a, a:]``: AVX2 FMAs). F-bar's ``gbar`` terms are added once per element."""
+    kpf = kp.reshape(kp.shape[0], 324)                                     # (c,324) p i k
     for blk in prange((n_c + THREAD_BLOCK - 1) // THREAD_BLOCK):
         ue = np.empty((8, 3))                                              # (8,3) a i
         Fq = np.empty((8, 3, 3))                                           # (8,3,3) q i J
@@ -260,7 +261,6 @@ def element_tangents(G, W, u, cells, e0, n_c, fbar, law, lam, mu, S, D, kp, fe, 
                 else:
                     elastic_point_tangent(law, lam, mu, Fbq[q], Sp[q], Ap[q], C, Ci)
             det_min[e] = dmin
-            K[:] = 0.0
             f[:] = 0.0
             S3 = 0.0
             C0 = 0.0
@@ -283,9 +283,9 @@ def element_tangents(G, W, u, cells, e0, n_c, fbar, law, lam, mu, S, D, kp, fe, 
                     S3 += wq[q] * s_q[q] / 3.0
                     om = wq[q] * Jq[q] / wJ_sum
                     for i in range(3):
+                        h0, h1, h2 = H[q, i, 0], H[q, i, 1], H[q, i, 2]
                         for a in range(8):
-                            gbar[i, a] += om * (Ge[q, a, 0] * H[q, i, 0] + Ge[q, a, 1] * H[q, i, 1]
-                                                + Ge[q, a, 2] * H[q, i, 2])
+                            gbar[i, a] += om * (Ge[q, a, 0] * h0 + Ge[q, a, 1] * h1 + Ge[q, a, 2] * h2)
             for q in range(8):
                 Gp = Ge[q]                                                 # (8,3) a J
                 w = wq[q]
@@ -300,11 +300,14 @@ def element_tangents(G, W, u, cells, e0, n_c, fbar, law, lam, mu, S, D, kp, fe, 
                 if fbar:
                     s = s_q[q]
                     cb = 0.0
+                    f0, f1, f2 = Fb[0, 0], Fb[0, 1], Fb[0, 2]
+                    f3, f4, f5 = Fb[1, 0], Fb[1, 1], Fb[1, 2]
+                    f6, f7, f8 = Fb[2, 0], Fb[2, 1], Fb[2, 2]
                     for i in range(3):
                         for J_ in range(3):
-                            acc = 0.0
-                            for r in range(9):
-                                acc += A[3 * i + J_, r] * Fb[r // 3, r % 3]
+                            Ar = A[3 * i + J_]                             # (9,) kL
+                            acc = (Ar[0] * f0 + Ar[1] * f1 + Ar[2] * f2 + Ar[3] * f3 + Ar[4] * f4
+                                   + Ar[5] * f5 + Ar[6] * f6 + Ar[7] * f7 + Ar[8] * f8)
                             Mm[i, J_] = acc + P[i, J_]
                             cb += Fb[i, J_] * acc
                     tw = theta * w
@@ -333,9 +336,10 @@ def element_tangents(G, W, u, cells, e0, n_c, fbar, law, lam, mu, S, D, kp, fe, 
                     for i in range(3):
                         for J_ in range(3):
                             R[i, J_] = w * P[i, J_]
-                for a in range(8):
-                    for i in range(3):
-                        f[a, i] += Gp[a, 0] * R[i, 0] + Gp[a, 1] * R[i, 1] + Gp[a, 2] * R[i, 2]
+                for i in range(3):
+                    r0, r1, r2 = R[i, 0], R[i, 1], R[i, 2]
+                    for a in range(8):
+                        f[a, i] += Gp[a, 0] * r0 + Gp[a, 1] * r1 + Gp[a, 2] * r2
                 # U_J(b,ik) = gs A_iJkL G_bL of points q - 1, q; then K_a(b,ik) += G_aJ U_J(b,ik)
                 # for b >= a, both points in one pass
                 o = 3 * (q % 2)
@@ -353,9 +357,14 @@ def element_tangents(G, W, u, cells, e0, n_c, fbar, law, lam, mu, S, D, kp, fe, 
                 for a in range(8):
                     g0, g1, g2 = Go[a, 0], Go[a, 1], Go[a, 2]
                     h0, h1, h2 = Gp[a, 0], Gp[a, 1], Gp[a, 2]
-                    for r in range(9 * a, 72):
-                        Kf[a, r] = (Kf[a, r] + g0 * U[0, r] + g1 * U[1, r] + g2 * U[2, r]
-                                    + h0 * U[3, r] + h1 * U[4, r] + h2 * U[5, r])
+                    if q == 1:   # the first pair sets K (K_ab is only ever read for b >= a)
+                        for r in range(9 * a, 72):
+                            Kf[a, r] = (g0 * U[0, r] + g1 * U[1, r] + g2 * U[2, r]
+                                        + h0 * U[3, r] + h1 * U[4, r] + h2 * U[5, r])
+                    else:
+                        for r in range(9 * a, 72):
+                            Kf[a, r] = (Kf[a, r] + g0 * U[0, r] + g1 * U[1, r] + g2 * U[2, r]
+                                        + h0 * U[3, r] + h1 * U[4, r] + h2 * U[5, r])
             if fbar:
                 # gbar (x) V + V (x) gbar + (sum_q hh / 9 - S3) gbar (x) gbar, and S3 gbar in f
                 kap = C0 / 9.0 - S3
@@ -373,12 +382,14 @@ def element_tangents(G, W, u, cells, e0, n_c, fbar, law, lam, mu, S, D, kp, fe, 
                     fe[e, 3 * a + i] = f[a, i]
             p = 0
             for a in range(8):
-                for b in range(a, 8):
-                    for i in range(3):
-                        for kk in range(3):
-                            # diagonal blocks: the lower triangle, mirrored (exactly symmetric)
-                            kp[c, p, i, kk] = K[a, b, max(i, kk), min(i, kk)] if a == b else K[a, b, i, kk]
-                    p += 1
+                # pairs (a, a..7) are K[a, a:] contiguous; the diagonal block's upper triangle
+                # is set from its lower one (exactly symmetric)
+                for r in range(9 * a, 72):
+                    kpf[c, p + r - 9 * a] = Kf[a, r]
+                kpf[c, p + 1] = Kf[a, 9 * a + 3]
+                kpf[c, p + 2] = Kf[a, 9 * a + 6]
+                kpf[c, p + 5] = Kf[a, 9 * a + 7]
+                p += 72 - 9 * a
 
 
 @njit(cache=True, fastmath=False)
