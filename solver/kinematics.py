@@ -76,7 +76,7 @@ def cauchy_stress(F: np.ndarray, S: np.ndarray) -> np.ndarray:
     return np.einsum("...iI,...IJ,...jJ->...ij", F, S, F) / J[..., None, None]  # (...,3,3)
 
 
-@njit(cache=True, fastmath=False)
+@njit(cache=True, fastmath=False, inline="always")
 def det3(A):
     """Determinant of a 3x3 array."""
     return (A[0, 0] * (A[1, 1] * A[2, 2] - A[1, 2] * A[2, 1])
@@ -84,7 +84,7 @@ def det3(A):
             + A[0, 2] * (A[1, 0] * A[2, 1] - A[1, 1] * A[2, 0]))
 
 
-@njit(cache=True, fastmath=False)
+@njit(cache=True, fastmath=False, inline="always")
 def inv3(A, out):
     """Write the inverse of the 3x3 ``A`` into ``out``; return ``det A``."""
     d = det3(A)
@@ -136,7 +136,7 @@ def gradients_at(Xe, dN, G):
     return det_j
 
 
-@njit(cache=True, fastmath=False)
+@njit(cache=True, fastmath=False, inline="always")
 def deformation_at(ue, G, F):
     """``F = I + sum_a u_a (x) G_a`` at one point: ``ue`` (8,3), ``G`` (8,3) -> ``F`` (3,3)."""
     for i in range(3):

@@ -80,7 +80,11 @@ from myomesh.errors import SolverError
 from solver.kinematics import (DN_GAUSS, GAUSS_WEIGHTS, cauchy_stress, deformation_at,
                                gradients_at, inv3)
 from solver.materials.base import Material, PointContext
-from solver.materials.elastic import elastic_point_tangent
+from solver.materials.elastic import elastic_point_tangent as _point_tangent
+
+# the elastic point law inlined into the kernels (numba IR inlining; a call per Gauss point
+# cost ~15 % of the standard kernel: arrays passed as structs, no optimisation across it)
+elastic_point_tangent = njit(fastmath=False, inline="always")(_point_tangent.py_func)
 
 VOIGT_I = np.array([0, 1, 2, 0, 1, 0])   # Voigt order 00, 11, 22, 01, 12, 02
 VOIGT_J = np.array([0, 1, 2, 1, 2, 2])
@@ -103,7 +107,7 @@ class BlockEval:
     det_f_min: np.ndarray
 
 
-@njit(cache=True, fastmath=False)
+@njit(cache=True, fastmath=False, inline="always")
 def _gather(u, cells, e, ue):
     for a in range(8):
         n = cells[e, a]
@@ -111,7 +115,7 @@ def _gather(u, cells, e, ue):
             ue[a, i] = u[n, i]
 
 
-@njit(cache=True, fastmath=False)
+@njit(cache=True, fastmath=False, inline="always")
 def _point_kinematics(G, w, ue, fbar, Fq, Jq):
     """``Fq`` (8,3,3) q i J and ``Jq`` (8,) det F at the 8 Gauss points of one element from its
     reference gradients ``G`` (8,8,3) q a J and weights ``w`` (8,) mm^3. Returns ``Jbar`` (the
@@ -159,7 +163,7 @@ def modified_gradients(G, W, u, cells, e0, fbar, Fb, det_min):
             det_min[c] = dmin
 
 
-@njit(cache=True, fastmath={"contract"})
+@njit(cache=True, fastmath={"contract"}, inline="always")
 def _first_elasticity(Fb, Sq, Dq, Y, A):
     """``A`` (9,9) iJ kL ``= Fbar_iI D_IJKL Fbar_kK + delta_ik S_JL`` from ``Fb`` (3,3),
     ``Sq`` (3,3), ``Dq`` (3,3,3,3); ``Y`` (3,3,3,3) i J K L is scratch. The symmetries of D
