@@ -117,6 +117,64 @@ class FreeDofReduction:
         return sp.csr_matrix((K.data[self.entries], self.indices, self.indptr), shape=self.shape)
 
 
+@njit(cache=True, fastmath=False)
+def _node_graph(n, rows, cols):
+    """The sorted unique node pairs of ``rows``, ``cols`` (N,): ``ptr`` (n+1,) and ``nbr``
+    (nnz_nodes,), node a's neighbours ascending in ``nbr[ptr[a]:ptr[a+1]]`` (a bucket sort by
+    row, then a sort of each short row; np.unique of the N pair keys took 3.3 s at 1e5 hexes)."""
+    start = np.zeros(n + 1, dtype=np.int64)                                # (n+1,)
+    for r in rows:
+        start[r + 1] += 1
+    for a in range(n):
+        start[a + 1] += start[a]
+    fill = start[:-1].copy()                                               # (n,)
+    bucket = np.empty(len(rows), dtype=np.int64)                           # (N,)
+    for t in range(len(rows)):
+        bucket[fill[rows[t]]] = cols[t]
+        fill[rows[t]] += 1
+    ptr = np.zeros(n + 1, dtype=np.int64)                                  # (n+1,)
+    nbr = np.empty(len(rows), dtype=np.int64)                              # (N,)
+    m = 0
+    for a in range(n):
+        row = np.sort(bucket[start[a]:start[a + 1]])
+        for j in range(len(row)):
+            if j == 0 or row[j] != row[j - 1]:
+                nbr[m] = row[j]
+                m += 1
+        ptr[a + 1] = m
+    return ptr, nbr[:m]
+
+
+@njit(cache=True, fastmath=False)
+def _dof_columns(ptr, nbr, indices):
+    """CSR column indices ``indices`` (nnz,): row 3a + i lists 3b + k over node a's neighbours b."""
+    m = 0
+    for a in range(len(ptr) - 1):
+        for i in range(3):
+            for t in range(ptr[a], ptr[a + 1]):
+                for k in range(3):
+                    indices[m] = 3 * nbr[t] + k
+                    m += 1
+
+
+@njit(cache=True, fastmath=False)
+def _neighbour_ranks(nodes, ptr, nbr, rank):
+    """``rank[e, a, b]`` (E,m,m): the position of node ``nodes[e, b]`` among the sorted
+    neighbours of ``nodes[e, a]`` (binary search)."""
+    for e in range(nodes.shape[0]):
+        for a in range(nodes.shape[1]):
+            first, end = ptr[nodes[e, a]], ptr[nodes[e, a] + 1]
+            for b in range(nodes.shape[1]):
+                lo, hi = first, end
+                while lo < hi:
+                    mid = (lo + hi) // 2
+                    if nbr[mid] < nodes[e, b]:
+                        lo = mid + 1
+                    else:
+                        hi = mid
+                rank[e, a, b] = lo - first
+
+
 def block_nodes(block) -> np.ndarray:
     """Element node ids (E, n) from a block's ``dofs`` (E, 3n) (dof = 3 node + component)."""
     dofs = np.asarray(block.dofs, dtype=np.int64)                          # (E,3n)
@@ -144,23 +202,25 @@ class Assembler:
                 raise SolverError(f"{type(b).__name__} references nodes outside "
                                   f"0..{self.n_nodes - 1}")
         n = self.n_nodes
-        keys = [np.arange(n, dtype=np.int64) * (n + 1)]                    # diagonal (n,)
-        keys += [(nodes[:, :, None] * n + nodes[:, None, :]).ravel() for nodes in self.nodes]
-        unique = np.unique(np.concatenate(keys))                           # (nnz_nodes,)
-        rows, cols = np.divmod(unique, n)                                  # (nnz_nodes,)
-        ptr = np.zeros(n + 1, dtype=np.int64)                              # (n+1,)
-        np.cumsum(np.bincount(rows, minlength=n), out=ptr[1:])
+        diagonal = np.arange(n, dtype=np.int64)                            # (n,)
+        rows = np.concatenate([diagonal] + [np.repeat(nd, nd.shape[1], axis=1).ravel()
+                                            for nd in self.nodes])         # (N,) node pairs
+        cols = np.concatenate([diagonal] + [np.tile(nd, (1, nd.shape[1])).ravel()
+                                            for nd in self.nodes])         # (N,)
+        ptr, nbr = _node_graph(n, rows, cols)                              # (n+1,), (nnz_nodes,)
+        del rows, cols
         deg = np.diff(ptr)                                                 # (n,)
-        nnz = 9 * len(unique)
+        nnz = 9 * len(nbr)
         index_type = np.int32 if nnz < 2**31 - 1 else np.int64
         self.indptr = (9 * ptr[:-1, None] + 3 * deg[:, None] * np.arange(3)).ravel()  # (3n,)
         self.indptr = np.append(self.indptr, nnz).astype(index_type)       # (3n+1,)
-        self.indices = _dof_columns(ptr, cols).astype(index_type)          # (nnz,)
+        self.indices = np.empty(nnz, dtype=index_type)                     # (nnz,)
+        _dof_columns(ptr, nbr, self.indices)
         self.ranks = []
         for nodes in self.nodes:
-            key = (nodes[:, :, None] * n + nodes[:, None, :])              # (E,m,m)
-            pos = np.searchsorted(unique, key)                             # (E,m,m)
-            self.ranks.append((pos - ptr[nodes][:, :, None]).astype(np.int32))
+            rank = np.empty((len(nodes), nodes.shape[1], nodes.shape[1]), dtype=np.int32)  # (E,m,m)
+            _neighbour_ranks(nodes, ptr, nbr, rank)
+            self.ranks.append(rank)
         self.nnz = nnz
         # blocks with ``pair_chunks`` (hex8) need only fe; the others a reused (ke, fe)
         self.buffers = [(None if hasattr(b, "pair_chunks") else
@@ -207,15 +267,3 @@ class Assembler:
                           shape=(3 * self.n_nodes, 3 * self.n_nodes), copy=False)
         K.has_sorted_indices = True
         return K, f_int, trial, det_min
-
-
-def _dof_columns(ptr: np.ndarray, cols: np.ndarray) -> np.ndarray:
-    """CSR column indices: for node row a and component i, ``3 b + k`` over its neighbours b."""
-    deg = np.diff(ptr)                                                     # (n,)
-    n = len(deg)
-    # For each node row a, the 3 dof rows repeat the block [3b + k for b in nbr(a), k in 0..2].
-    block = (3 * cols[:, None] + np.arange(3)).ravel()                     # (3 nnz_nodes,)
-    row_of_entry = np.repeat(np.arange(n), 9 * deg)                        # (nnz,)
-    offset = np.arange(len(row_of_entry)) - np.repeat(9 * ptr[:-1], 9 * deg)  # (nnz,)
-    within = offset % np.repeat(3 * deg, 9 * deg)                          # (nnz,)
-    return block[3 * ptr[row_of_entry] + within]
