@@ -189,6 +189,7 @@ def _landmarks(rotate) -> dict[str, np.ndarray]:
         "elbow_axis_lateral": h([-22.0, 0.0, 0.0]),
         "humeral_head": h([6.0, 4.0, 272.0]),
         "biceps_origin": h([6.0, -16.2, 283.0]),
+        "biceps_short_head_origin": h([30.0, -34.0, 290.0]),
         "biceps_belly": h([0.0, -48.0, 130.0]),
         "biceps_musculotendinous_junction": h([-4.0, -38.0, 50.0]),
         "biceps_insertion": f([-12.0, -9.0, -38.0]),

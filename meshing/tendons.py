@@ -65,14 +65,15 @@ def attachment_candidates(mesh: Mesh, bone_hexes: np.ndarray, *, bone: str,
     """Bone surface nodes a tendon may attach to.
 
     - default: every surface node of the bone;
-    - ``point_mm`` and ``radius_mm`` (a landmark, e.g. the radial tuberosity): the insertion's
-      footprint, the surface nodes within one median bone edge of the one nearest the point;
-      none of them may lie farther than ``radius_mm`` from it. (Taking every node within the
-      radius let each truss pick the candidate nearest the muscle, up to a radius short of the
-      landmark: 13 mm short on the phantom's radius at a 15 mm radius.)
+    - ``point_mm`` and ``radius_mm`` (a landmark, e.g. the radial tuberosity): the footprint of
+      the point, the surface nodes within half a median bone edge of the distance of the one
+      nearest it (1-4 nodes on a voxel mesh); the nearest must lie within ``radius_mm``.
+      (Taking every node within the radius let each truss pick the candidate nearest the
+      muscle: on the phantom's radius the tendon inserted 13 mm short of the tuberosity, with
+      a moment arm 8 mm too small.)
     - ``via_hexes`` (a tendon label's hexes): the bone surface nodes the tendon label touches
-      (within ``tol_mm``); if it touches none, those nearest (within one median bone edge of
-      the closest) to the tendon node farthest from ``end_centroid``.
+      (within ``tol_mm``); if it touches none, the footprint (as above) of the tendon node
+      farthest from ``end_centroid``.
     """
     faces, _ = boundary_faces(mesh.hexes[bone_hexes])
     surface = np.unique(faces)
@@ -81,7 +82,7 @@ def attachment_candidates(mesh: Mesh, bone_hexes: np.ndarray, *, bone: str,
 
     def footprint(point: np.ndarray) -> np.ndarray:
         d = np.linalg.norm(mesh.nodes[surface] - point, axis=1)                  # (s,)
-        return surface[d <= min(d.min() + edge, np.inf if radius_mm is None else radius_mm)]
+        return surface[d <= min(d.min() + 0.5 * edge, np.inf if radius_mm is None else radius_mm)]
 
     if point_mm is not None:
         d = np.linalg.norm(mesh.nodes[surface] - np.asarray(point_mm, float), axis=1)

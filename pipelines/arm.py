@@ -64,10 +64,12 @@ from meshing.export.deck import MUSCLE_MATRIX
 from myomesh.atomic import write_json, write_text
 from myomesh.errors import InputError
 from myomesh.mesh import Mesh
+from pipelines.architecture import Architecture, fusiform_architecture
 
 UPPER_ARM = "humerus"
 FOREARM_BONES = ("radius", "ulna")
 MUSCLE = "biceps"
+TENDINOUS = f"{MUSCLE}_tendinous"   # hex set and block of the biceps' tendinous ends
 FIXED_FRACTION = 0.15          # proximal fraction of the humerus length that is clamped
 TIE_FACTOR = 1.5               # radius-ulna tie springs up to 1.5 element sizes apart
 FASCIA_FACTOR = 2.0            # biceps-humerus fascia springs up to 2 element sizes apart
@@ -335,6 +337,7 @@ def submesh(mesh: Mesh, hex_sets: list[str], truss_sets: list[str],
 # Solver material types (solver/materials registry names).
 BONE_TYPE = "neo_hookean"
 TENDON_TYPE = "tendon_linear"
+TENDON_SOLID_TYPE = "tendon_solid"
 MUSCLE_HEX_TYPE = "hill_muscle"
 MUSCLE_TRUSS_TYPE = "hill_truss"
 
@@ -362,10 +365,12 @@ def hill_parameters(overrides: dict, hex3d: bool) -> dict:
 
 
 def build_deck(mesh: Mesh, frame: ElbowFrame, cfg, element_size_mm: float,
-               mesh_file: str = "mesh.vtu") -> dict:
+               architecture: Architecture | None = None, mesh_file: str = "mesh.vtu") -> dict:
     """The solver deck (docs/deck.md, version 1) of the arm experiment for the arm ``mesh``
     (a :func:`submesh` carrying the node sets of :func:`arm_sets`, and for ``hex3d`` also
-    ``biceps_proximal_end``, the hold of the proximal tendon)."""
+    ``biceps_proximal_end``, the hold of the proximal tendon, and the hex sets of the biceps'
+    ``architecture``: one ``hill_muscle`` block per fleshy zone, ``tendon_solid`` for the
+    tendinous ends)."""
     model, protocol = cfg.model, cfg.protocol
     curves, t_flex, t_end = protocol_curves(protocol, frame.imaged_angle_deg)
     k_link = LINK_FACTOR * model.bone.youngs_modulus_mpa * element_size_mm
@@ -375,25 +380,35 @@ def build_deck(mesh: Mesh, frame: ElbowFrame, cfg, element_size_mm: float,
     hill = hill_parameters(model.muscle.hill, hex3d)
     blocks = [{"name": b, "material": "bone", "hex_set": b, "formulation": "standard"}
               for b in (UPPER_ARM, *FOREARM_BONES) if b in mesh.hex_sets]
+    materials = {"bone": {"type": BONE_TYPE, "E": model.bone.youngs_modulus_mpa,
+                          "nu": model.bone.poisson_ratio}}
     if hex3d:
-        blocks.append({"name": MUSCLE, "material": MUSCLE, "hex_set": MUSCLE,
-                       "activation": "activation"})
+        for zone, (_, r) in architecture.zones.items():
+            blocks.append({"name": zone, "material": zone, "hex_set": zone,
+                           "activation": "activation"})
+            materials[zone] = {"type": muscle_type,
+                               "prestretch": round(model.muscle.prestretch, 6),
+                               **hill, "phi": round(r * hill["phi"], 6),
+                               "passive_modulus": round(r * hill["passive_modulus"], 6)}
+        if len(architecture.tendinous):
+            blocks.append({"name": TENDINOUS, "material": TENDINOUS, "hex_set": TENDINOUS})
+            materials[TENDINOUS] = {"type": TENDON_SOLID_TYPE,
+                                    "E": model.tendon.youngs_modulus_mpa,
+                                    "shear_modulus": hill["shear_modulus"],
+                                    "bulk_modulus": hill["bulk_modulus"]}
         blocks += [{"name": t, "material": "tendon", "truss_set": t} for t in tendons]
+        materials["tendon"] = {"type": TENDON_TYPE, "E": model.tendon.youngs_modulus_mpa}
     else:
         blocks += [{"name": s, "material": MUSCLE, "truss_set": s, "activation": "activation"}
                    for s in lines]
+        materials[MUSCLE] = {"type": muscle_type, "prestretch": round(model.muscle.prestretch, 6),
+                             **hill}
     bodies = {b: mesh.node_sets[b] for b in ("humerus_nodes", "forearm")}
     deck = {
         "version": 1,
         "mesh": mesh_file,
         "curves": curves,
-        "materials": {
-            "bone": {"type": BONE_TYPE, "E": model.bone.youngs_modulus_mpa,
-                     "nu": model.bone.poisson_ratio},
-            "tendon": {"type": TENDON_TYPE, "E": model.tendon.youngs_modulus_mpa},
-            MUSCLE: {"type": muscle_type, "prestretch": round(model.muscle.prestretch, 6),
-                     **hill},
-        },
+        "materials": materials,
         "blocks": blocks,
         "joints": [{"name": "elbow", "type": "hinge", "axis": [list(a) for a in frame.axis_points],
                     "bodies": list(bodies), "stiffness": k_link,
@@ -410,8 +425,6 @@ def build_deck(mesh: Mesh, frame: ElbowFrame, cfg, element_size_mm: float,
         "reactions": [{"node_set": "forearm", "point": list(frame.point),
                        "axis": list(frame.axis)}],
     }
-    if not hex3d:
-        del deck["materials"]["tendon"]
     springs = []
     radioulnar = tie_pairs(mesh, "radius", "ulna", TIE_FACTOR * element_size_mm)
     if len(radioulnar):
@@ -464,13 +477,20 @@ def model_stage(ctx) -> dict:
         distal = distal_truss_set(mesh, tendons, sets["forearm"])
         sets["biceps_proximal_end"] = proximal_end_nodes(mesh, frame, PROXIMAL_END_FRACTION)
         arm = submesh(mesh, bones + [MUSCLE], [distal], sets)
+        architecture = fusiform_architecture(arm, MUSCLE,
+                                             cfg.model.muscle.fibre_length_at_extension_mm,
+                                             cfg.mesh.element_size_mm)
+        arm.hex_sets.update({zone: ids for zone, (ids, _) in architecture.zones.items()})
+        if len(architecture.tendinous):
+            arm.hex_sets[TENDINOUS] = architecture.tendinous
     else:
         arm = hill_line(submesh(mesh, bones, [], sets), landmarks,
                         cfg.model.muscle.fibre_length_at_extension_mm,
                         muscle_volume_mm3(mesh, where) / cfg.model.muscle.optimal_fibre_length_mm,
                         where)
+        architecture = None
     trusses = sorted(arm.truss_sets)
-    deck = build_deck(arm, frame, cfg, cfg.mesh.element_size_mm)
+    deck = build_deck(arm, frame, cfg, cfg.mesh.element_size_mm, architecture)
     write_mesh(ctx.output("mesh.vtu"), arm)
     write_text(ctx.output("deck.yaml"),
                "# myomesh arm experiment deck (docs/deck.md); run: myomesh solve deck.yaml --out DIR\n"
@@ -487,7 +507,8 @@ def model_stage(ctx) -> dict:
             "springs": {sp["name"]: len(sp["pairs"]) if "pairs" in sp
                         else len(arm.node_sets[sp["node_set"]]) for sp in deck.get("springs", [])},
             "nodes": arm.n_nodes, "hexes": arm.n_hexes, "trusses": arm.n_trusses,
-            "shoulder_nodes": len(sets["shoulder"]), "forearm_nodes": len(sets["forearm"])}
+            "shoulder_nodes": len(sets["shoulder"]), "forearm_nodes": len(sets["forearm"]),
+            "architecture": None if architecture is None else architecture.summary}
     write_json(ctx.output("arm.json"), info)
     return info
 

@@ -123,6 +123,7 @@ def report_stage(ctx) -> dict:
              "tendon_E": cfg.model.tendon.youngs_modulus_mpa, "point": arm["frame"]["point"],
              "axis": arm["frame"]["axis"], "capture_radius": arm["capture_radius_mm"],
              "muscle_truss_length_mm": arm["muscle_truss_length_mm"],
+             "architecture": arm.get("architecture"),
              **{k: getattr(cfg.protocol, k) for k in ("flex_to_deg", "return_to_deg",
                                                       "angular_speed_deg_s",
                                                       "activation_ramp_s", "max_activation")}}

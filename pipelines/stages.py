@@ -378,9 +378,11 @@ FIBRE_TYPES = ("type_I", "type_IIa")
 BICEPS_FIBRE_TYPES = {"superficial": [0.423, 0.577], "deep": [0.505, 0.495]}
 
 
-def mesh_options(cfg: StudyConfig) -> dict:
+def mesh_options(cfg: StudyConfig, landmarks: dict) -> dict:
     """The meshing config (docs/mesh_config.md) of the arm: humerus, radius, ulna as bones; the
-    biceps as a Laplace-fibred solid from the landmark ``biceps_origin`` (origin) to the landmark
+    biceps as a Laplace-fibred solid from the landmark ``biceps_origin`` (origin; with
+    ``biceps_short_head_origin`` too where the landmarks have it: the fibres of both heads then
+    start at their own ends) to the landmark
     ``biceps_musculotendinous_junction`` (insertion), with a distal tendon to the radius near
     the landmark ``biceps_insertion`` (the radial tuberosity) for ``hex3d`` (the model stage
     adds the proximal tendon, to the scapula outside the image: pipelines/arm.py);
@@ -388,9 +390,12 @@ def mesh_options(cfg: StudyConfig) -> dict:
     Landmark regions have a radius of 2.5 elements, so they hold nodes at any element size.
     ``mesh.options`` is merged over it."""
     reach = 2.5 * cfg.mesh.element_size_mm
+    origin = [{"landmark": name, "radius_mm": reach}
+              for name in ("biceps_origin", "biceps_short_head_origin")
+              if name in landmarks or name == "biceps_origin"]
     biceps: dict = {"model": "solid",
                     "fibres": {"method": "laplace", "fallback": "principal_axis",
-                               "origin": {"landmark": "biceps_origin", "radius_mm": reach},
+                               "origin": origin,
                                "insertion": {"landmark": "biceps_musculotendinous_junction",
                                              "radius_mm": reach}},
                     "fractions": {"rule": "depth", **BICEPS_FIBRE_TYPES}}
@@ -424,7 +429,7 @@ def mesh_stage(ctx: StageContext) -> dict:
     landmarks = {k: np.asarray(v) for k, v in
                  read_json(ctx.inputs["ingest"] / "landmarks.json").items()}
     where = f"{ctx.config.source or 'config'}: mesh (the arm's meshing config)"
-    bundle = mesh_from_labels(labels, Section(mesh_options(ctx.config), where), landmarks,
+    bundle = mesh_from_labels(labels, Section(mesh_options(ctx.config, landmarks), where), landmarks,
                               progress=lambda step: ctx.console.print(f"[dim]    {step}[/]"))
     write_bundle(bundle, ctx.work)
     mesh = bundle.mesh

@@ -94,19 +94,19 @@ def test_landmark_attachment_outside_the_bone_is_an_error():
                               point_mm=[50.0, 0, 0], radius_mm=1.0)
 
 
-def test_landmark_attachment_is_the_footprint_nearest_the_landmark():
+def test_landmark_attachment_is_the_footprint_of_the_landmark():
     """A wide radius must not let trusses attach short of the landmark: the candidates are
-    the surface nodes within one edge (1 mm) of the node nearest the landmark."""
+    the surface nodes within half an edge (0.5 mm) of the nearest one's distance."""
     mesh, _ = _arm()
     bone = mesh.hex_sets["bone"]
-    landmark = np.array([3.2, 0.1, 0.0])                   # on the lower slab's bottom face
+    landmark = np.array([3.5, 0.1, 0.0])                   # on the lower slab's bottom face
     cands = attachment_candidates(mesh, bone, bone="bone", point_mm=landmark, radius_mm=8.0)
-    d = np.linalg.norm(mesh.nodes[cands] - landmark, axis=1)
-    nearest = np.hypot(0.2, 0.1)                           # node (3, 0, 0)
-    assert d.min() == pytest.approx(nearest)
-    assert d.max() <= nearest + 1.0 + 1e-12
-    assert np.all(mesh.nodes[cands][:, 2] == 0.0)          # all on the bottom face: the 6 of
-    assert len(cands) == 6                                 # x 2..4 at y 0, (3, +-1), (4, 1)
+    assert sorted(map(tuple, mesh.nodes[cands])) == [(3.0, 0.0, 0.0), (4.0, 0.0, 0.0)]
+    muscle = mesh.hex_sets["muscle"]
+    nodes = np.unique(mesh.hexes[muscle])
+    end = nodes[mesh.nodes[nodes, 2] == mesh.nodes[nodes, 2].min()]       # its lower face
+    t = tendon_trusses(mesh, muscle, end, cands, name="t", modulus_mpa=1)
+    assert set(t.trusses[:, 1]) <= set(cands)
 
 
 def test_line_of_action_muscle_keeps_its_volume():

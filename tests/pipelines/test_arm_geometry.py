@@ -179,3 +179,47 @@ def test_proximal_tendon_pulls_the_proximal_end_along_the_muscle_axis():
     assert np.allclose(spring["anchor"], centroid + [0.0, 0.0, 90.0], atol=1e-3)
     assert spring["type"] == "ground" and spring["node_set"] == "biceps_proximal_end"
     assert spring["stiffness"] == pytest.approx(1200.0 * 30.0 / (18 * 90.0))
+
+
+def stacked_muscle(columns, h):
+    """A muscle of square sections along z, ``columns`` = [(side in elements, count), ...],
+    every section centred on the z axis, hexes of edge h; returns the Mesh."""
+    nodes, cells, z = [], [], 0
+    for side, count in columns:
+        xy = -0.5 * side * h
+        n, c = box_hexes((xy, xy, z * h), (side, side, count), h, sum(len(v) for v in nodes))
+        nodes.append(n)
+        cells.append(c)
+        z += count
+    cells = np.concatenate(cells)
+    return Mesh(nodes=np.concatenate(nodes), hexes=cells,
+                hex_sets={"biceps": np.arange(len(cells))})
+
+
+def test_fusiform_architecture_fleshy_window_fibre_area_and_zones():
+    """Sections (side in elements x count) 1x3, 3x6, 2x1, 3x6, 1x4 at h = 2 mm: the 13-section
+    window (26 mm of fibre) with the largest smallest section is the 3-2-3 run (smallest 16
+    mm²); the 1x1 ends are tendinous; the 3x3 sections hold 16/36 = 0.444 of the fibres
+    (rounded to ZONE_STEP 0.05: 0.45), the 2x2 section all of them."""
+    from pipelines.architecture import fusiform_architecture
+    mesh = stacked_muscle([(1, 3), (3, 6), (2, 1), (3, 6), (1, 4)], 2.0)
+    a = fusiform_architecture(mesh, "biceps", 26.0, 2.0)
+    assert a.summary["fibre_area_mm2"] == pytest.approx(16.0)
+    assert a.summary["largest_section_mm2"] == pytest.approx(36.0)
+    assert a.summary["fleshy_length_mm"] == pytest.approx(26.0)
+    assert a.summary["label_length_mm"] == pytest.approx(40.0)
+    assert set(a.zones) == {"biceps_zone_045", "biceps_zone_100"}
+    (big, r_big), (small, r_small) = a.zones["biceps_zone_045"], a.zones["biceps_zone_100"]
+    assert (len(big), r_big, len(small), r_small) == (108, 0.45, 4, 1.0)
+    tip = mesh.nodes[mesh.hexes[a.tendinous]].mean(axis=1)[:, 2]               # centroid z
+    assert len(a.tendinous) == 7 and set(np.round(tip, 6)) == {1, 3, 5, 33, 35, 37, 39}
+    every = np.concatenate([a.tendinous, big, small])
+    assert np.array_equal(np.sort(every), np.arange(mesh.n_hexes))            # a partition
+
+
+def test_fusiform_architecture_of_a_label_shorter_than_its_fibres_is_all_fleshy():
+    from pipelines.architecture import fusiform_architecture
+    mesh = stacked_muscle([(2, 5)], 1.0)
+    a = fusiform_architecture(mesh, "biceps", 164.0, 1.0)
+    assert len(a.tendinous) == 0 and list(a.zones) == ["biceps_zone_100"]
+    assert len(a.zones["biceps_zone_100"][0]) == 20

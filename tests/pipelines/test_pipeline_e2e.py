@@ -14,6 +14,7 @@ import time
 import numpy as np
 import pytest
 
+from myomesh.meshfile import read_mesh
 from pipelines.config import STAGES, load_config
 from pipelines.stages import PHANTOM, run_pipeline
 
@@ -155,3 +156,12 @@ def test_hex3d_biceps_runs_the_protocol_in_equilibrium(tiny_config, tmp_path):
     arm_info = json.loads((out / "stages" / "model" / "arm.json").read_text())
     assert arm_info["muscle_kind"] == "hex3d"
     assert {"aponeurosis", "biceps_tendon_proximal"} <= set(arm_info["springs"])
+    # the fusiform architecture: a fleshy part as long as the fibres, tendinous ends, and zones
+    # holding the smallest section's fibres (pipelines/architecture.py)
+    a = arm_info["architecture"]
+    mesh = read_mesh(out / "stages" / "model" / "mesh.vtu")
+    assert a["fleshy_hexes"] + a["tendinous_hexes"] == len(mesh.hex_sets["biceps"])
+    assert abs(a["fleshy_length_mm"] - a["fibre_length_mm"]) <= 8.0       # one 8 mm section
+    assert a["tendinous_hexes"] > 0 and a["fibre_area_mm2"] < a["largest_section_mm2"]
+    assert sum(z["hexes"] for z in a["zones"].values()) == a["fleshy_hexes"]
+    assert "biceps architecture" in summary.report_html.read_text()
