@@ -26,20 +26,28 @@ def random_f(n: int, seed: int, amount: float = 0.25) -> np.ndarray:
     return F
 
 
-def stress_of_c(mat, C: np.ndarray) -> np.ndarray:
+def stress_of_c(mat, C: np.ndarray, ctx: PointContext) -> np.ndarray:
     """S as a function of C (P,3,3) through the symmetric F = C^(1/2)."""
     w, V = np.linalg.eigh(C)
     F = np.einsum("pij,pj,pkj->pik", V, np.sqrt(w), V)
-    return mat.evaluate(F, {}, PointContext(0.1, np.zeros(len(C))))[0]
+    return mat.evaluate(F, {}, ctx)[0]
 
 
-@pytest.mark.parametrize("name", ["neo_hookean", "st_venant_kirchhoff"])
+FD_SOLIDS = {"neo_hookean": {"E": 7.0, "nu": 0.35},
+             "st_venant_kirchhoff": {"E": 7.0, "nu": 0.35},
+             "tendon_solid": {"E": 1200.0, "shear_modulus": 0.15, "bulk_modulus": 15.0}}
+
+
+@pytest.mark.parametrize("name", sorted(FD_SOLIDS))
 def test_material_tangent_matches_finite_differences_of_s(name):
     # D_IJKL = dS_IJ/dE_KL = 2 dS/dC, central FD on C (symmetric perturbation), h = 1e-6:
-    # error ~ h^2 |S'''| + eps |S| / h ~ 1e-10 MPa against |D| ~ 10 MPa.
-    mat = solid(name, E=7.0, nu=0.35)
-    F = random_f(4, seed=1)
-    S, D, state = mat.evaluate(F, {}, PointContext(0.1, np.zeros(4)))
+    # error ~ h^2 |S'''| + eps |S| / h ~ 1e-10 MPa against |D| ~ 10 MPa (elastic laws). The
+    # tendon solid gets fibres in random directions: states in fibre tension and compression.
+    mat = solid(name, **FD_SOLIDS[name])
+    F = random_f(6, seed=1)
+    a0 = np.random.default_rng(4).standard_normal((6, 3))
+    ctx = PointContext(0.1, np.zeros(6), fibre=a0 / np.linalg.norm(a0, axis=1)[:, None])
+    S, D, state = mat.evaluate(F, {}, ctx)
     assert state == {}
     C = np.einsum("pkI,pkJ->pIJ", F, F)
     h = 1e-6
@@ -49,11 +57,11 @@ def test_material_tangent_matches_finite_differences_of_s(name):
             dC[K, L] += h
             dC[L, K] += h
             # dE_KL = dE_LK = h (K = L) or h/2 (K != L): the quotient is D_IJKL either way
-            fd = (stress_of_c(mat, C + dC) - stress_of_c(mat, C - dC)) / (2 * h)
+            fd = (stress_of_c(mat, C + dC, ctx) - stress_of_c(mat, C - dC, ctx)) / (2 * h)
             assert np.abs(fd - D[:, :, :, K, L]).max() < 1e-6 * np.abs(D).max()
-    # major and minor symmetry
-    assert np.allclose(D, np.einsum("pIJKL->pKLIJ", D), atol=1e-12)
-    assert np.allclose(D, np.einsum("pIJKL->pJIKL", D), atol=1e-12)
+    # major and minor symmetry, to rounding
+    assert np.allclose(D, np.einsum("pIJKL->pKLIJ", D), atol=1e-12 * np.abs(D).max())
+    assert np.allclose(D, np.einsum("pIJKL->pJIKL", D), atol=1e-12 * np.abs(D).max())
 
 
 def test_neo_hookean_stress_is_the_derivative_of_its_energy():
@@ -125,33 +133,6 @@ def test_single_element_uniaxial_neo_hookean_matches_closed_form(formulation, st
     f_int = block.evaluate(u, {}, 1.0, 0.0).fe[0].reshape(8, 3)
     reaction = f_int[right, 0].sum()
     assert reaction == pytest.approx(neo_hookean_uniaxial(stretch, mat.lam, mat.mu), rel=1e-9)
-
-
-def test_tendon_solid_tangent_matches_finite_differences_of_s():
-    # as for the elastic laws (h = 1e-6, central differences on C), with fibres in random
-    # directions and states in fibre tension and compression
-    mat = solid("tendon_solid", E=1200.0, shear_modulus=0.15, bulk_modulus=15.0)
-    F = random_f(6, seed=3)
-    rng = np.random.default_rng(4)
-    a0 = rng.standard_normal((6, 3))
-    ctx = PointContext(0.1, np.zeros(6), fibre=a0 / np.linalg.norm(a0, axis=1)[:, None])
-    S, D, state = mat.evaluate(F, {}, ctx)
-    assert state == {}
-    C = np.einsum("pkI,pkJ->pIJ", F, F)
-
-    def stress(C):
-        w, V = np.linalg.eigh(C)
-        return mat.evaluate(np.einsum("pij,pj,pkj->pik", V, np.sqrt(w), V), {}, ctx)[0]
-
-    h = 1e-6
-    for K in range(3):
-        for L in range(3):
-            dC = np.zeros((3, 3))
-            dC[K, L] += h
-            dC[L, K] += h
-            fd = (stress(C + dC) - stress(C - dC)) / (2 * h)
-            assert np.abs(fd - D[:, :, :, K, L]).max() < 1e-6 * np.abs(D).max()
-    assert np.allclose(D, np.einsum("pIJKL->pKLIJ", D), atol=1e-9)
 
 
 @pytest.mark.parametrize("stretch", [0.97, 1.04])
