@@ -11,6 +11,7 @@ import subprocess
 import sys
 import time
 
+import meshio
 import numpy as np
 import pytest
 
@@ -165,3 +166,10 @@ def test_hex3d_biceps_runs_the_protocol_in_equilibrium(tiny_config, tmp_path):
     assert a["tendinous_hexes"] > 0 and a["fibre_area_mm2"] < a["largest_section_mm2"]
     assert sum(z["hexes"] for z in a["zones"].values()) == a["fleshy_hexes"]
     assert "biceps architecture" in summary.report_html.read_text()
+    # no section localises: at the end of the return the fleshy fibre stretches stay below 1.3
+    # (measured 1.17 here; without the architecture the thin sections of the demo mesh reached
+    # 1.6-2.0 while the belly sat at 0.6)
+    last = sorted((out / "stages" / "solve" / "solver" / "frames").glob("frame_*.vtu"))[-1]
+    fleshy = np.concatenate([v for k, v in mesh.hex_sets.items() if "_zone_" in k])
+    stretch = meshio.read(last).cell_data["fibre_stretch"][0][fleshy]
+    assert 0.5 < stretch.min() and stretch.max() < 1.3
