@@ -17,7 +17,8 @@ the peak resident memory, ``ru_maxrss``, belongs to that case alone) with
 
 The machine (2 cores, 24 GB) is shared by seven engineers while this runs: wall times are
 noisy, CPU times (``process_time``) less so. Run: ``.venv/bin/python benchmarks/bench_solver.py``
-(``--quick`` for the 1e4 case only). Results: ``benchmarks/results/solver.json``.
+(``--quick`` for the 1e4 case only); pinned to one CPU (``taskset -c 1 ...``) it skips the
+2-thread run. Results: ``benchmarks/results/solver.json``.
 """
 
 from __future__ import annotations
@@ -214,6 +215,7 @@ def main() -> int:
     quick = "--quick" in sys.argv
     results = {"machine": {"cpus": os.cpu_count(),
                            "memory_gb": psutil.virtual_memory().total / 2**30,
+                           "cpu_affinity": sorted(os.sched_getaffinity(0)),
                            "load_average_at_start": os.getloadavg(),
                            "note": "shared by 7 concurrent sessions; wall times are noisy"},
                "cases": []}
@@ -225,7 +227,9 @@ def main() -> int:
                   "(the Newton iterations need about 16 GB)")
         print(f"running {name} (one core) ...", flush=True)
         results["cases"].append(spawn(args, threads=1))
-    if not quick:
+    if not quick and len(os.sched_getaffinity(0)) < 2:
+        results["two_threads_1e5"] = {"skipped": "the run is pinned to one CPU (taskset)"}
+    elif not quick:
         print("running 1e5 assembly on 2 threads ...", flush=True)
         two = spawn(["--case", "1e5", "--assembly-only"], threads=2)
         results["two_threads_1e5"] = {k: two.get(k) for k in ("assembly_fbar", "assembly_standard")}

@@ -10,6 +10,9 @@ expanded to 3x3 dof blocks. Rows of node ``a`` are contiguous in CSR, each holdi
 where ``ptr``/``deg`` describe the sorted neighbour list of node ``a`` and ``rank(a, b)`` the
 position of ``b`` in it. Each block keeps ``rank`` per element and node pair (E, n, n) int32;
 an assembly then adds ``ke`` straight into ``K.data`` with no COO->CSR conversion and no sort.
+Blocks that offer ``pair_chunks`` (hex8) hand over their upper node-pair blocks 128 elements
+at a time, scattered (``K_ab`` and ``K_ab^T``) while in cache: no (E,24,24) ``ke`` is stored.
+The pattern itself is built in numba (:func:`_node_graph`), 0.7 s at 1e5 hexes.
 
 :meth:`Assembler.reduction` gives ``K[free][:, free]`` of matrices on this pattern as one
 gather ``K.data[entries]`` from an entry map built once per set of free dofs (SciPy's double

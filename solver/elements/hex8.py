@@ -53,13 +53,20 @@ contributes ``K_ab,ik = G_aJ At_iJkL G_bL`` with the effective (major-symmetric)
 and the element adds ``gbar (x) V + V (x) gbar + (sum_q hh / 9 - S3) gbar (x) gbar`` with
 ``V_ai = sum_q G_aJ (theta w Mm_iJ / 3 - hh H_iJ / 9)``; the residual is ``f_ai = sum_q G_aJ
 (theta w Pbar_iJ - w s H_iJ / 3) + S3 gbar_ai``. So F-bar costs one 9x9 update per point more
-than ``standard``, not 24x24 ones. The contractions run as ``U_iJkb = At_iJkL G_bL`` then
-``K_aikb += G_aJ U_iJkb`` with the node index b innermost and contiguous (AVX2 FMAs, compiled
-with ``fastmath={"contract"}``: fused multiply-adds only, no reassociation), on the half
-blocks ``b // 4`` that hold the pairs ``b >= a``; ``ke`` is written from those pairs and
-mirrored (exactly symmetric). Stateless built-in laws (:mod:`solver.materials.elastic`) give
-S and ``A`` in closed form inside the kernel (``point_law``), so D never goes through memory;
-other materials return (S, D) arrays from ``Material.evaluate``.
+than ``standard``, not 24x24 ones. The contractions run as ``U_J(bik) = At_iJkL G_bL`` (for
+``standard`` ``At = theta^2 w A`` is not formed: the factor scales G), then ``K_a(bik) +=
+G_aJ U_J(bik)`` for two Gauss points per pass, over ``b >= a`` only: the row ``K[a, a:]`` is
+contiguous (AVX2 FMAs, compiled with ``fastmath={"contract"}``: fused multiply-adds only, no
+reassociation). The result is the 36 upper node-pair blocks ``K_ab`` (3,3), b >= a, of each
+element (diagonal blocks mirrored: exactly symmetric), written for 128 elements at a time
+(:meth:`Hex8Block.pair_chunks`, 330 kB) that the assembler scatters into the CSR data (both
+``K_ab`` and ``K_ab^T``) while they are in cache; the (E,24,24) ``ke`` of :meth:`evaluate` is
+built from them only when asked for. Small helpers (gather, F, det, inverse, the point law)
+are inlined into the kernel (numba ``inline="always"``): a call per Gauss point passes every
+array as a struct and stops optimisation across it. Stateless built-in laws
+(:mod:`solver.materials.elastic`) give S and ``A`` in closed form inside the kernel
+(``point_law``), so D never goes through memory; other materials return (S, D) arrays from
+``Material.evaluate``.
 
 Materials are evaluated at ``Fbar`` (so they see the modified gradient); ``det_f_min`` reports
 ``min_q J_q`` per element, and an element with ``det_f_min <= 0`` returns NaN in ``ke``/``fe``:
@@ -91,7 +98,6 @@ VOIGT_J = np.array([0, 1, 2, 1, 2, 2])
 CHUNK = 4096                              # elements per material call
 PAIR_CHUNK = 128                          # elements per kernel call: (128,36,3,3) pairs, 330 kB
 THREAD_BLOCK = 64                         # elements per buffer set inside the kernels
-PAIR_A, PAIR_B = (np.array(v) for v in zip(*[(a, b) for a in range(8) for b in range(a, 8)]))
 NO_POINTS_S = np.empty((0, 8, 3, 3))      # S, D arguments of a kernel that evaluates a point law
 NO_POINTS_D = np.empty((0, 8, 3, 3, 3, 3))
 
@@ -208,16 +214,17 @@ def _effective_tensor(A, t2w, H, Z, bet):
 def element_tangents(G, W, u, cells, e0, n_c, fbar, law, lam, mu, S, D, kp, fe, det_min):
     """Upper node-pair blocks ``kp[c]`` (36,3,3) p i k of the stiffness, internal force
     ``fe[e0+c]`` (24,) and ``det_min[e0+c]`` of elements ``e0 + c``, ``c < n_c``; pair ``p``
-    runs over ``a`` then ``b >= a`` (:data:`PAIR_A`, :data:`PAIR_B`) and holds ``K_ab,ik``
-    (diagonal blocks exactly symmetric). The material response at Fbar is ``S`` (n_c,8,3,3),
+    runs over node ``a`` then ``b >= a`` and holds ``K_ab,ik`` (diagonal blocks exactly
+    symmetric). The material response at Fbar is ``S`` (n_c,8,3,3),
     ``D`` (n_c,8,3,3,3,3) when ``law == 0``; otherwise the stateless point law ``law`` of
     :func:`solver.materials.elastic.elastic_point_tangent` (Lame ``lam``, ``mu`` MPa) gives S
     and the first elasticity tensor A here, at each Gauss point, and ``S``, ``D`` are not read.
 
     Each point adds ``K_ab,ik = G_aJ At_iJkL G_bL`` with one effective 9x9 tensor ``At``
-    ("Kernel" in the module docstring), stored as ``AT`` (3,3,9) J L ik, contracted as
-    ``U`` (3,8,9) J b ik then ``K`` (8,8,9) a b ik over ``b >= a`` only (contiguous rows
-    ``K[a, a:]``: AVX2 FMAs). F-bar's ``gbar`` terms are added once per element."""
+    ("Kernel" in the module docstring, formed in place of A), contracted as ``U`` (6,72)
+    (q J) (b i k) for two points, then ``K`` (8,8,3,3) a b i k over ``b >= a`` only
+    (contiguous rows ``K[a, a:]``: AVX2 FMAs). F-bar's ``gbar`` terms are added once per
+    element."""
     kpf = kp.reshape(kp.shape[0], 324)                                     # (c,324) p i k
     for blk in prange((n_c + THREAD_BLOCK - 1) // THREAD_BLOCK):
         ue = np.empty((8, 3))                                              # (8,3) a i
@@ -542,8 +549,8 @@ class Hex8Block:
     def pair_chunks(self, u: np.ndarray, state_committed: dict, dt: float, activation: float,
                     fe: np.ndarray, det_min: np.ndarray, trial: dict):
         """The tangent in cache-sized pieces: yields ``(e0, e1, kp)`` with the upper node-pair
-        blocks ``kp[:e1 - e0]`` (c,36,3,3) of elements ``e0 .. e1`` (pairs :data:`PAIR_A`,
-        :data:`PAIR_B`; the buffer is reused by the next piece). Fills ``fe`` (E,24) N,
+        blocks ``kp[:e1 - e0]`` (c,36,3,3) of elements ``e0 .. e1`` (pairs a <= b, a-major;
+        the buffer is reused by the next piece). Fills ``fe`` (E,24) N,
         ``det_min`` (E,) and ``trial`` (the trial state, arrays (E,8,...)) as it goes; the
         assembler scatters each piece while it is in cache, so ``ke`` never goes through memory.
         """
