@@ -237,7 +237,7 @@ def element_tangents(G, W, u, cells, e0, n_c, fbar, law, lam, mu, S, D, kp, fe, 
         Ap = np.empty((8, 9, 9))                                           # (8,9,9) q iJ kL
         C = np.empty((3, 3))                                               # (3,3) scratch
         Ci = np.empty((3, 3))                                              # (3,3) scratch
-        P = np.empty((3, 3))                                               # (3,3) i J
+        Pq = np.empty((8, 3, 3))                                           # (8,3,3) q i J  Pbar
         Mm = np.empty((3, 3))                                              # (3,3) i J  A:Fbar + P
         R = np.empty((3, 3))                                               # (3,3) i J
         Q = np.empty((3, 3))                                               # (3,3) i J
@@ -271,6 +271,10 @@ def element_tangents(G, W, u, cells, e0, n_c, fbar, law, lam, mu, S, D, kp, fe, 
                     _first_elasticity(Fbq[q], S[c, q], D[c, q], Y, Ap[q])
                 else:
                     elastic_point_tangent(law, lam, mu, Fbq[q], Sp[q], Ap[q], C, Ci)
+                for i in range(3):
+                    for J_ in range(3):
+                        Pq[q, i, J_] = (Fbq[q, i, 0] * Sp[q, 0, J_] + Fbq[q, i, 1] * Sp[q, 1, J_]
+                                        + Fbq[q, i, 2] * Sp[q, 2, J_])
             det_min[e] = dmin
             f[:] = 0.0
             S3 = 0.0
@@ -288,8 +292,7 @@ def element_tangents(G, W, u, cells, e0, n_c, fbar, law, lam, mu, S, D, kp, fe, 
                     for i in range(3):
                         for J_ in range(3):
                             H[q, i, J_] = Fi[J_, i]
-                            acc += Fbq[q, i, J_] * (Fbq[q, i, 0] * Sp[q, 0, J_] + Fbq[q, i, 1] * Sp[q, 1, J_]
-                                                    + Fbq[q, i, 2] * Sp[q, 2, J_])
+                            acc += Fbq[q, i, J_] * Pq[q, i, J_]
                     s_q[q] = acc
                     S3 += wq[q] * s_q[q] / 3.0
                     om = wq[q] * Jq[q] / wJ_sum
@@ -302,11 +305,8 @@ def element_tangents(G, W, u, cells, e0, n_c, fbar, law, lam, mu, S, D, kp, fe, 
                 w = wq[q]
                 theta = th[q]
                 Fb = Fbq[q]                                                # (3,3) i J
-                Sq = Sp[q]                                                 # (3,3) I J
                 A = Ap[q]                                                  # (9,9) iJ kL
-                for i in range(3):
-                    for J_ in range(3):
-                        P[i, J_] = Fb[i, 0] * Sq[0, J_] + Fb[i, 1] * Sq[1, J_] + Fb[i, 2] * Sq[2, J_]
+                P = Pq[q]                                                  # (3,3) i J  Pbar = Fbar S
                 t2w = theta * theta * w
                 if fbar:
                     s = s_q[q]
@@ -340,8 +340,9 @@ def element_tangents(G, W, u, cells, e0, n_c, fbar, law, lam, mu, S, D, kp, fe, 
                             R[i, J_] = tw * P[i, J_] - w * s / 3.0 * Hq[i, J_]
                             Q[i, J_] = tw / 3.0 * Mm[i, J_] - hh / 9.0 * Hq[i, J_]
                     for i in range(3):
+                        q0, q1, q2 = Q[i, 0], Q[i, 1], Q[i, 2]
                         for a in range(8):
-                            V[i, a] += Gp[a, 0] * Q[i, 0] + Gp[a, 1] * Q[i, 1] + Gp[a, 2] * Q[i, 2]
+                            V[i, a] += Gp[a, 0] * q0 + Gp[a, 1] * q1 + Gp[a, 2] * q2
                 else:
                     gs = t2w                                               # At = t2w A
                     for i in range(3):
