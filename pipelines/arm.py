@@ -13,7 +13,10 @@ Model (the ``model`` stage writes it as a solver deck, ``deck.yaml`` + ``mesh.vt
   axis node, so it has no moment about the axis line: the joint carries no flexion moment.
 - The biceps: 3-D Hill hexes (``muscle.kind: hex3d``; ``hill_muscle``, fibres from the mesh,
   ``prestretch`` = fibre length at the imaged posture / optimal fibre length), or the paper's
-  1-D Hill truss (``truss1d``). The 3-D biceps hangs on its two tendons:
+  1-D Hill truss (``truss1d``). The 3-D biceps is a fusiform muscle (pipelines/architecture.py):
+  a fleshy part as long as its fibres, in zones that hold the same fibres in every section (one
+  ``hill_muscle`` block per zone, its active fraction and passive modulus scaled), and
+  tendinous ends (``tendon_solid``). It hangs on its two tendons:
   the distal one is the mesh's tendon trusses to the radius, and an aponeurosis (stiff
   node-node springs) ties the muscle's distal end slab to the nodes those trusses reach; the
   long head's tendon runs to the supraglenoid tubercle of the scapula, outside the image, so
@@ -382,13 +385,12 @@ def build_deck(mesh: Mesh, frame: ElbowFrame, cfg, element_size_mm: float,
               for b in (UPPER_ARM, *FOREARM_BONES) if b in mesh.hex_sets]
     materials = {"bone": {"type": BONE_TYPE, "E": model.bone.youngs_modulus_mpa,
                           "nu": model.bone.poisson_ratio}}
+    muscle = {"type": muscle_type, "prestretch": round(model.muscle.prestretch, 6), **hill}
     if hex3d:
         for zone, (_, r) in architecture.zones.items():
             blocks.append({"name": zone, "material": zone, "hex_set": zone,
                            "activation": "activation"})
-            materials[zone] = {"type": muscle_type,
-                               "prestretch": round(model.muscle.prestretch, 6),
-                               **hill, "phi": round(r * hill["phi"], 6),
+            materials[zone] = {**muscle, "phi": round(r * hill["phi"], 6),
                                "passive_modulus": round(r * hill["passive_modulus"], 6)}
         if len(architecture.tendinous):
             blocks.append({"name": TENDINOUS, "material": TENDINOUS, "hex_set": TENDINOUS})
@@ -401,8 +403,7 @@ def build_deck(mesh: Mesh, frame: ElbowFrame, cfg, element_size_mm: float,
     else:
         blocks += [{"name": s, "material": MUSCLE, "truss_set": s, "activation": "activation"}
                    for s in lines]
-        materials[MUSCLE] = {"type": muscle_type, "prestretch": round(model.muscle.prestretch, 6),
-                             **hill}
+        materials[MUSCLE] = muscle
     bodies = {b: mesh.node_sets[b] for b in ("humerus_nodes", "forearm")}
     deck = {
         "version": 1,
