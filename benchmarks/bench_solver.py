@@ -4,8 +4,9 @@ For hex grids of about 1e4, 1e5 and 5e5 elements, each case runs in its own proc
 the peak resident memory, ``ru_maxrss``, belongs to that case alone) with
 ``NUMBA_NUM_THREADS=1`` (the one-core figure), and measures:
 
-- one nonlinear assembly (compressible neo-Hookean at a deformed state, F-bar and standard):
-  element kernels + material + scatter into the precomputed CSR pattern, wall and CPU time;
+- the nonlinear assembly (compressible neo-Hookean at a deformed state, F-bar and standard):
+  element kernels + material + scatter into the precomputed CSR pattern, wall and CPU time,
+  best of ``ASSEMBLY_RUNS`` (all runs are kept in the JSON);
 - scikit-fem assembling linear elasticity on the same mesh with the same 2x2x2 Gauss rule
   (``intorder=3``), the peer; at 1e4 elements the two stiffness matrices (ours: St
   Venant-Kirchhoff at u = 0, standard) are compared entry by entry to show it is the same work;
@@ -39,6 +40,8 @@ from elements_helpers import grid_mesh  # noqa: E402  (the structured grid the t
 
 RESULTS = ROOT / "benchmarks" / "results" / "solver.json"
 CASES = {"1e4": (22, 22, 22), "1e5": (46, 46, 47), "5e5": (80, 80, 80)}
+ASSEMBLY_RUNS = 3   # timed assemblies per case and formulation; the best is reported (co-runners
+                    # on the shared machine only ever add time)
 CROSSOVER = [(6, 6, 6), (10, 10, 10), (13, 13, 13), (16, 16, 16), (20, 20, 20)]
 
 
@@ -91,12 +94,14 @@ def run_case(name: str, assembly_only: bool = False) -> dict:
     for form in ("fbar", "standard"):
         block = Hex8Block(X, cells, neo, formulation=form)
         asm, w_setup, _ = timed(lambda: Assembler(len(X), [block]))
-        asm.assemble(u, [{}], 1.0, [0.0])                                  # first touch of buffers
-        (K, f, _, _), w, c = timed(lambda: asm.assemble(u, [{}], 1.0, [0.0]))
+        nnz = int(asm.assemble(u, [{}], 1.0, [0.0])[0].nnz)               # first touch of buffers
+        samples = [timed(lambda: asm.assemble(u, [{}], 1.0, [0.0]))[1:] for _ in range(ASSEMBLY_RUNS)]
+        w, c = min(s[0] for s in samples), min(s[1] for s in samples)
         out[f"assembly_{form}"] = {"wall_s": w, "cpu_s": c, "elements_per_s_wall": E / w,
                                    "elements_per_s_cpu": E / c, "pattern_setup_s": w_setup,
-                                   "nnz": int(K.nnz)}
-        del asm, K, f, block
+                                   "nnz": nnz, "wall_s_runs": [s[0] for s in samples],
+                                   "cpu_s_runs": [s[1] for s in samples]}
+        del asm, block
     if name != "5e5" and not assembly_only:
         out["peer"] = run_peer(X, cells, check=name == "1e4")
         out["ratio_fbar_vs_skfem_cpu"] = (out["assembly_fbar"]["elements_per_s_cpu"]
@@ -233,6 +238,7 @@ def main() -> int:
         print("running 1e5 assembly on 2 threads ...", flush=True)
         two = spawn(["--case", "1e5", "--assembly-only"], threads=2)
         results["two_threads_1e5"] = {k: two.get(k) for k in ("assembly_fbar", "assembly_standard")}
+    if not quick:
         print("running the direct/AMG crossover ...", flush=True)
         results["crossover"] = spawn(["--crossover"], threads=1).get("rows")
     results["load_average_at_end"] = os.getloadavg()
