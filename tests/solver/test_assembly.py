@@ -99,3 +99,42 @@ def test_free_dof_reduction_equals_scipy_fancy_indexing():
         assert K_ff.shape == want.shape
         assert abs(K_ff - want).max() == 0.0 and K_ff.nnz == want.nnz
     assert asm.reduction(free) is asm.reduction(free.copy())
+
+
+@pytest.mark.parametrize("law", ["neo_hookean", "hill_muscle"])
+def test_hex8_pieces_assemble_to_the_element_by_element_sum(monkeypatch, law):
+    # The hex8 kernel hands the assembler its node-pair blocks in pieces (PAIR_CHUNK elements)
+    # inside material chunks (CHUNK, the (S, D) array path of stateful laws). With sizes that
+    # divide neither each other nor the 27 elements, the assembled K, f, trial state and
+    # det F must equal single-element blocks summed densely (no piece or offset mixed up);
+    # 1e-13: only the summation order of shared entries differs.
+    from solver.elements import hex8
+    monkeypatch.setattr(hex8, "PAIR_CHUNK", 7)
+    monkeypatch.setattr(hex8, "CHUNK", 10)
+    X, cells = grid_mesh(3, 3, 3, size=(3.0, 3.0, 3.0))
+    rng = np.random.default_rng(4)
+    X = X + 0.1 * rng.uniform(-1, 1, X.shape)                             # distorted
+    fibre = rng.standard_normal((len(cells), 3))
+    err = lambda m: ConfigError(m, where="m")  # noqa: E731
+    mat = (make_material("neo_hookean", {"E": 3.0, "nu": 0.45}, err) if law == "neo_hookean" else
+           make_material("hill_muscle", {"phi": 0.8, "E_E": 0.02, "shear_modulus": 0.007,
+                                         "bulk_modulus": 0.07, "fibre_types": [
+                                             {"name": "slow", "library": "type_I",
+                                              "fraction": 1.0}]}, err))
+    block = Hex8Block(X, cells, mat, fibre=fibre)
+    state = block.initial_state()
+    u = 0.08 * rng.standard_normal(X.shape)
+    K, f, trial, det = Assembler(len(X), [block]).assemble(u, [state], 0.01, [0.7])
+    K_ref = np.zeros((3 * len(X), 3 * len(X)))
+    f_ref = np.zeros(3 * len(X))
+    for e in range(len(cells)):
+        one = Hex8Block(X, cells[e:e + 1], mat, fibre=fibre[e:e + 1])
+        ev = one.evaluate(u, {k: v[e:e + 1] for k, v in state.items()}, 0.01, 0.7)
+        K_ref[np.ix_(one.dofs[0], one.dofs[0])] += ev.ke[0]
+        f_ref[one.dofs[0]] += ev.fe[0]
+        assert ev.det_f_min[0] == det[0][e]
+        for k, v in ev.state.items():
+            assert np.array_equal(v[0], trial[0][k][e])
+    assert np.abs(K.toarray() - K_ref).max() < 1e-13 * np.abs(K_ref).max()
+    assert np.abs(f - f_ref).max() < 1e-13 * np.abs(f_ref).max()
+    assert set(trial[0]) == set(state)
