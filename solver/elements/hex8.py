@@ -90,7 +90,9 @@ from solver.materials.base import Material, PointContext
 from solver.materials.elastic import elastic_point_tangent as _point_tangent
 
 # the elastic point law inlined into the kernels (numba IR inlining; a call per Gauss point
-# cost ~15 % of the standard kernel: arrays passed as structs, no optimisation across it)
+# cost ~15 % of the standard kernel: arrays passed as structs, no optimisation across it).
+# numba's on-disk cache keys on this file only: after editing solver/materials/elastic.py or
+# solver/kinematics.py, delete solver/elements/__pycache__ (or touch this file).
 elastic_point_tangent = njit(fastmath=False, inline="always")(_point_tangent.py_func)
 
 VOIGT_I = np.array([0, 1, 2, 0, 1, 0])   # Voigt order 00, 11, 22, 01, 12, 02
