@@ -80,16 +80,18 @@ def attachment_candidates(mesh: Mesh, bone_hexes: np.ndarray, *, bone: str,
     edge = float(np.median(np.linalg.norm(mesh.nodes[faces[:, 1]] - mesh.nodes[faces[:, 0]],
                                           axis=1)))
 
-    def footprint(point: np.ndarray) -> np.ndarray:
+    def footprint(point: np.ndarray, limit_mm: float = np.inf) -> tuple[np.ndarray, float]:
+        """The footprint of ``point`` (3,), none of it beyond ``limit_mm``; the nearest
+        distance (mm)."""
         d = np.linalg.norm(mesh.nodes[surface] - point, axis=1)                  # (s,)
-        return surface[d <= min(d.min() + 0.5 * edge, np.inf if radius_mm is None else radius_mm)]
+        return surface[d <= min(d.min() + 0.5 * edge, limit_mm)], float(d.min())
 
     if point_mm is not None:
-        d = np.linalg.norm(mesh.nodes[surface] - np.asarray(point_mm, float), axis=1)
-        if not d.min() <= radius_mm:
+        nodes, nearest = footprint(np.asarray(point_mm, float), radius_mm)
+        if not nearest <= radius_mm:
             raise MeshingError(f"no surface node of bone {bone!r} lies within {radius_mm:g} mm "
-                               f"of {np.round(point_mm, 2).tolist()} (nearest: {d.min():.3g} mm)")
-        return footprint(np.asarray(point_mm, float))
+                               f"of {np.round(point_mm, 2).tolist()} (nearest: {nearest:.3g} mm)")
+        return nodes
     if via_hexes is None:
         return surface
     tendon_nodes = np.unique(mesh.hexes[via_hexes])
@@ -99,7 +101,7 @@ def attachment_candidates(mesh: Mesh, bone_hexes: np.ndarray, *, bone: str,
     if touching.size:
         return touching
     far = tendon_nodes[np.argmax(np.linalg.norm(mesh.nodes[tendon_nodes] - end_centroid, axis=1))]
-    return footprint(mesh.nodes[far])
+    return footprint(mesh.nodes[far])[0]
 
 
 def tendon_trusses(mesh: Mesh, muscle_hexes: np.ndarray, end_nodes: np.ndarray,

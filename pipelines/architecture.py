@@ -52,11 +52,27 @@ ZONE_STEP = 0.05   # resolution of the fibre fraction r (+-0.025): the sections'
 @dataclass(frozen=True)
 class Architecture:
     """Hex ids of the muscle's fleshy zones (name -> (ids (k,), fibre fraction r)) and of its
-    tendinous ends (t,), and a summary (lengths mm, areas mm²) for the report."""
+    tendinous ends (t,) (the hex set ``tendinous_set``), and a summary (lengths mm, areas mm²)
+    for the report."""
 
     zones: dict[str, tuple[np.ndarray, float]]
     tendinous: np.ndarray
+    tendinous_set: str
     summary: dict
+
+    def hex_sets(self) -> dict[str, np.ndarray]:
+        """The named hex sets (zones, and the tendinous ends if any) for the mesh."""
+        sets = {name: ids for name, (ids, _) in self.zones.items()}
+        if len(self.tendinous):
+            sets[self.tendinous_set] = self.tendinous
+        return sets
+
+
+def principal_axis(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Centroid (3,) and unit principal directions (3, 3) (rows, longest first) of points
+    ``x`` (m, 3) mm."""
+    centre = x.mean(axis=0)
+    return centre, np.linalg.svd(x - centre, full_matrices=False)[2]
 
 
 def sections(mesh: Mesh, hex_ids: np.ndarray, thickness_mm: float
@@ -64,8 +80,8 @@ def sections(mesh: Mesh, hex_ids: np.ndarray, thickness_mm: float
     """Section index (k,) of each hex along the principal axis of their centroids, from 0 at
     one end, and the area (n_sections,) mm² of each section: its volume / ``thickness_mm``."""
     c = hex_centroids(mesh.nodes, mesh.hexes[hex_ids])                         # (k, 3)
-    axis = np.linalg.svd(c - c.mean(axis=0), full_matrices=False)[2][0]        # (3,)
-    s = (c - c.mean(axis=0)) @ axis                                            # (k,)
+    centre, axes = principal_axis(c)
+    s = (c - centre) @ axes[0]                                                 # (k,)
     # sections centred on the first centroid: an axis-aligned voxel column bins exactly
     index = np.floor((s - s.min()) / thickness_mm + 0.5).astype(np.int64)      # (k,)
     volume = hex_volumes(mesh.nodes, mesh.hexes[hex_ids])                      # (k,)
@@ -107,4 +123,4 @@ def fusiform_architecture(mesh: Mesh, muscle: str, fibre_length_mm: float,
                "fleshy_hexes": int(fleshy.sum()), "tendinous_hexes": int((~fleshy).sum()),
                "zones": {name: {"hexes": int(len(z)), "fibre_fraction": r}
                          for name, (z, r) in zones.items()}}
-    return Architecture(zones, ids[~fleshy], summary)
+    return Architecture(zones, ids[~fleshy], f"{muscle}_tendinous", summary)

@@ -67,12 +67,11 @@ from meshing.export.deck import MUSCLE_MATRIX
 from myomesh.atomic import write_json, write_text
 from myomesh.errors import InputError
 from myomesh.mesh import Mesh
-from pipelines.architecture import Architecture, fusiform_architecture
+from pipelines.architecture import Architecture, fusiform_architecture, principal_axis
 
 UPPER_ARM = "humerus"
 FOREARM_BONES = ("radius", "ulna")
 MUSCLE = "biceps"
-TENDINOUS = f"{MUSCLE}_tendinous"   # hex set and block of the biceps' tendinous ends
 FIXED_FRACTION = 0.15          # proximal fraction of the humerus length that is clamped
 TIE_FACTOR = 1.5               # radius-ulna tie springs up to 1.5 element sizes apart
 FASCIA_FACTOR = 2.0            # biceps-humerus fascia springs up to 2 element sizes apart
@@ -181,13 +180,6 @@ def tie_pairs(mesh: Mesh, a: str, b: str, max_gap_mm: float) -> np.ndarray:
     dist, idx = cKDTree(mesh.nodes[nodes_b]).query(mesh.nodes[nodes_a])       # (k,), (k,)
     keep = (dist < max_gap_mm) & (dist > 1e-6 * max_gap_mm)
     return np.stack([nodes_a[keep], nodes_b[idx[keep]]], axis=1).astype(np.int64)
-
-
-def principal_axis(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Centroid (3,) and unit principal directions (3, 3) (rows, longest first) of points
-    ``x`` (m, 3) mm."""
-    centre = x.mean(axis=0)
-    return centre, np.linalg.svd(x - centre, full_matrices=False)[2]
 
 
 def end_slab(mesh: Mesh, attached: np.ndarray, depth_mm: float) -> np.ndarray:
@@ -393,8 +385,9 @@ def build_deck(mesh: Mesh, frame: ElbowFrame, cfg, element_size_mm: float,
             materials[zone] = {**muscle, "phi": round(r * hill["phi"], 6),
                                "passive_modulus": round(r * hill["passive_modulus"], 6)}
         if len(architecture.tendinous):
-            blocks.append({"name": TENDINOUS, "material": TENDINOUS, "hex_set": TENDINOUS})
-            materials[TENDINOUS] = {"type": TENDON_SOLID_TYPE,
+            tendinous = architecture.tendinous_set
+            blocks.append({"name": tendinous, "material": tendinous, "hex_set": tendinous})
+            materials[tendinous] = {"type": TENDON_SOLID_TYPE,
                                     "E": model.tendon.youngs_modulus_mpa,
                                     "shear_modulus": hill["shear_modulus"],
                                     "bulk_modulus": hill["bulk_modulus"]}
@@ -481,9 +474,7 @@ def model_stage(ctx) -> dict:
         architecture = fusiform_architecture(arm, MUSCLE,
                                              cfg.model.muscle.fibre_length_at_extension_mm,
                                              cfg.mesh.element_size_mm)
-        arm.hex_sets.update({zone: ids for zone, (ids, _) in architecture.zones.items()})
-        if len(architecture.tendinous):
-            arm.hex_sets[TENDINOUS] = architecture.tendinous
+        arm.hex_sets.update(architecture.hex_sets())
     else:
         arm = hill_line(submesh(mesh, bones, [], sets), landmarks,
                         cfg.model.muscle.fibre_length_at_extension_mm,

@@ -390,9 +390,9 @@ def mesh_options(cfg: StudyConfig, landmarks: dict) -> dict:
     Landmark regions have a radius of 2.5 elements, so they hold nodes at any element size.
     ``mesh.options`` is merged over it."""
     reach = 2.5 * cfg.mesh.element_size_mm
-    origin = [{"landmark": name, "radius_mm": reach}
-              for name in ("biceps_origin", "biceps_short_head_origin")
-              if name in landmarks or name == "biceps_origin"]
+    heads = ["biceps_origin"] + (["biceps_short_head_origin"]
+                                 if "biceps_short_head_origin" in landmarks else [])
+    origin = [{"landmark": name, "radius_mm": reach} for name in heads]
     biceps: dict = {"model": "solid",
                     "fibres": {"method": "laplace", "fallback": "principal_axis",
                                "origin": origin,

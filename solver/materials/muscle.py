@@ -220,7 +220,8 @@ class HillMuscleSolid(HillMaterial):
         a0 = reference_fibre(self.name, ctx)                               # (P,3)
         lam_f = fibre_stretch(F, a0)                                       # (P,)
         S, _ = matrix_response(F, a0, self.mu, self.bulk)                  # (P,3,3)
-        add_fibre_stress(S, None, a0, lam_f, self._fibre_stress(lam_f, self.series_sum(state, ctx))[0])
+        P = self._fibre_stress(lam_f, self.series_sum(state, ctx))[0]      # (P,)
+        add_fibre_stress(S, None, a0, lam_f, P)
         return S
 
     def point_outputs(self, F: np.ndarray, state: dict, ctx: PointContext) -> dict:

@@ -54,7 +54,3 @@ class TendonSolid(Material):
         S, D = matrix_response(F, a0, self.mu, self.bulk)                  # (P,3,3), (P,3,3,3,3)
         add_fibre_stress(S, D, a0, lam_f, self.E * (lam_f - 1.0), np.full_like(lam_f, self.E))
         return S, D, {}
-
-    def stress(self, F: np.ndarray, state: dict, ctx: PointContext) -> np.ndarray:
-        """S (P,3,3)."""
-        return self.evaluate(F, state, ctx)[0]
