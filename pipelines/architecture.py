@@ -18,18 +18,23 @@ from the literature (the config's ``fibre_length_at_extension_mm``, Murray et al
 the sections from the image:
 
 1. Sections. Element centroids are projected on the muscle's principal axis, ``s``, and
-   binned into sections one element size ``h`` thick; a section's area is
-   ``A = (volume of its elements) / h`` (mm²).
+   binned into sections one element size ``h`` thick; a section's fibre area is
+   ``A = sum V cos^2(theta) / h`` (mm²) over its elements, ``V`` the volume and ``theta`` the
+   fibre's angle to the axis (:func:`sections`).
 2. Fleshy (contractile) part: the run of consecutive sections of length ``L_f`` (the fibre
    length at the imaged posture) whose smallest section is largest (ties: the largest
-   volume). The rest of the label holds the musculotendinous junctions and tendons: its
-   elements are ``tendon_solid`` (tendon modulus along the fibres), so the fibres' length, not
-   the label's, takes up the muscle-tendon unit's change of length.
+   volume). The rest of the label holds the musculotendinous junctions and tendons. The arm
+   model (pipelines/arm.py) leaves those hexes out and attaches its tendon trusses to the
+   fleshy part's end faces, as the paper connects a 3-D muscle to bone ("using 1D linear
+   elastic elements representing the tendons", section 3.2). Tendinous *solids* there
+   (session 3) do not bulge with the shortening fleshy sections they join, and the matrix
+   shear at the junction took a third of the active force in flexion (docs/validation.md).
 3. Fibre cross-section ``A_f = min A`` over the fleshy part. An element in a section of area
-   ``A`` holds the fraction ``r = A_f / A`` of fibres: its active fraction is ``r phi`` and its
-   passive fibre modulus ``r`` times the muscle's, so every section has the same capacity
-   ``phi sigma0 A_f`` and none is weaker than the rest. ``r`` is rounded to steps of
-   ``ZONE_STEP``; each step is one block of the deck (``<muscle>_zone_<100 r>``).
+   ``A`` is filled to the fraction ``r = A_f / A`` by fascicles (fibres with their connective
+   tissue, ``hill_muscle``'s ``fibre_fraction``), the rest is matrix: every section carries
+   the 1-D Hill law of the same fascicles, ``A_f`` times the truss's nominal stress, and
+   none is weaker than the rest. ``r`` is rounded to steps of ``ZONE_STEP``; each step is one
+   block of the deck (``<muscle>_zone_<100 r>``).
 
 The force of the 3-D biceps is then ``phi sigma0 g A_f`` (``g`` Gordon's factor), below the
 1-D truss's physiological cross-section ``V / L_opt`` when the label is slender; the report
@@ -52,20 +57,16 @@ ZONE_STEP = 0.05   # resolution of the fibre fraction r (+-0.025): the sections'
 @dataclass(frozen=True)
 class Architecture:
     """Hex ids of the muscle's fleshy zones (name -> (ids (k,), fibre fraction r)) and of its
-    tendinous ends (t,) (the hex set ``tendinous_set``), and a summary (lengths mm, areas mm²)
-    for the report."""
+    tendinous ends (t,), and a summary (lengths mm, areas mm²) for the report."""
 
     zones: dict[str, tuple[np.ndarray, float]]
     tendinous: np.ndarray
-    tendinous_set: str
     summary: dict
 
-    def hex_sets(self) -> dict[str, np.ndarray]:
-        """The named hex sets (zones, and the tendinous ends if any) for the mesh."""
-        sets = {name: ids for name, (ids, _) in self.zones.items()}
-        if len(self.tendinous):
-            sets[self.tendinous_set] = self.tendinous
-        return sets
+    @property
+    def fleshy(self) -> np.ndarray:
+        """Sorted hex ids (f,) of the fleshy part (all zones)."""
+        return np.sort(np.concatenate([ids for ids, _ in self.zones.values()]))
 
 
 def principal_axis(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -77,15 +78,26 @@ def principal_axis(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def sections(mesh: Mesh, hex_ids: np.ndarray, thickness_mm: float
              ) -> tuple[np.ndarray, np.ndarray]:
-    """Section index (k,) of each hex along the principal axis of their centroids, from 0 at
-    one end, and the area (n_sections,) mm² of each section: its volume / ``thickness_mm``."""
+    """Section index (k,) of each hex along the principal axis ``e`` of their centroids, from
+    0 at one end, and the fibre area (n_sections,) mm² of each section along ``e``::
+
+        A = sum over its hexes of V cos^2(theta) / thickness_mm
+
+    with ``V`` a hex's volume and ``theta`` the angle between its fibre (the mesh's ``fibre``
+    field) and ``e``: a fibre stress ``P`` crossing the section at ``theta`` acts on the area
+    ``V cos(theta) / thickness`` normal to the fibre and pulls along ``e`` with ``cos(theta)``
+    of it. (Without the obliquity, the end sections, where the fibres converge on the tendons,
+    were 10-16 % weaker along the axis than the belly and localised on the descending limb of
+    Gordon's curve.)"""
     c = hex_centroids(mesh.nodes, mesh.hexes[hex_ids])                         # (k, 3)
     centre, axes = principal_axis(c)
     s = (c - centre) @ axes[0]                                                 # (k,)
     # sections centred on the first centroid: an axis-aligned voxel column bins exactly
     index = np.floor((s - s.min()) / thickness_mm + 0.5).astype(np.int64)      # (k,)
     volume = hex_volumes(mesh.nodes, mesh.hexes[hex_ids])                      # (k,)
-    return index, np.bincount(index, volume) / thickness_mm
+    fibre = mesh.hex_data["fibre"][hex_ids]                                     # (k, 3)
+    cos2 = (fibre @ axes[0]) ** 2 / np.einsum("ki,ki->k", fibre, fibre)        # (k,)
+    return index, np.bincount(index, volume * cos2) / thickness_mm
 
 
 def fleshy_window(area: np.ndarray, n: int) -> tuple[int, int]:
@@ -123,4 +135,4 @@ def fusiform_architecture(mesh: Mesh, muscle: str, fibre_length_mm: float,
                "fleshy_hexes": int(fleshy.sum()), "tendinous_hexes": int((~fleshy).sum()),
                "zones": {name: {"hexes": int(len(z)), "fibre_fraction": r}
                          for name, (z, r) in zones.items()}}
-    return Architecture(zones, ids[~fleshy], f"{muscle}_tendinous", summary)
+    return Architecture(zones, ids[~fleshy], summary)

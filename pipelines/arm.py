@@ -11,20 +11,20 @@ Model (the ``model`` stage writes it as a solver deck, ``deck.yaml`` + ``mesh.vt
   axis points (phantom landmarks ``elbow_axis_medial``/``elbow_axis_lateral`` or
   ``model.joint.axis``), shared by both bones through stiff links. A link force points at an
   axis node, so it has no moment about the axis line: the joint carries no flexion moment.
-- The biceps: 3-D Hill hexes (``muscle.kind: hex3d``; ``hill_muscle``, fibres from the mesh,
-  ``prestretch`` = fibre length at the imaged posture / optimal fibre length), or the paper's
-  1-D Hill truss (``truss1d``). The 3-D biceps is a fusiform muscle (pipelines/architecture.py):
-  a fleshy part as long as its fibres, in zones that hold the same fibres in every section (one
-  ``hill_muscle`` block per zone, its active fraction and passive modulus scaled), and
-  tendinous ends (``tendon_solid``). It hangs on its two tendons:
-  the distal one is the mesh's tendon trusses to the radius, and an aponeurosis (stiff
-  node-node springs) ties the muscle's distal end slab to the nodes those trusses reach; the
-  long head's tendon runs to the supraglenoid tubercle of the scapula, outside the image, so
-  it is ground springs from the proximal 15 % of the muscle to one point 9 cm further up the
-  muscle's axis (fixed, as the clamped humerus is). Soft "foundation" springs to anchors far
-  across the muscle axis stand for the tissue around the muscle: they hold the belly against a
-  sideways drift but not against shortening, and soft "fascia" springs tie the biceps nodes
-  within 2 element sizes to the humerus.
+- The biceps: 3-D Hill hexes (``muscle.kind: hex3d``, the default; ``hill_muscle``, fibres
+  from the mesh, ``prestretch`` = fibre length at the imaged posture / optimal fibre length),
+  or the paper's 1-D Hill truss (``truss1d``). The 3-D biceps is a fusiform muscle
+  (pipelines/architecture.py): a fleshy part as long as its fibres, in zones that hold the same
+  fascicles in every section (one ``hill_muscle`` block per zone, its ``fibre_fraction``
+  scaled). The label's tendinous ends are left out and the paper's tendon trusses hold the
+  fleshy part's end faces (:func:`fleshy_arm`): the distal tendon is one truss from each node
+  of the distal end face to the radial tuberosity's footprint; the long head's tendon runs to
+  the supraglenoid tubercle of the scapula, outside the image, so it is ground springs from
+  each node of the proximal end face to one point 9 cm beyond the label's proximal end along
+  the muscle's axis (fixed, as the clamped humerus is). Soft "foundation" springs to anchors
+  far across the muscle axis stand for the tissue around the muscle: they hold the belly
+  against a sideways drift but not against shortening, and soft "fascia" springs tie the
+  biceps nodes within 2 element sizes to the humerus.
 - Boundary conditions: the proximal 15 % of the humerus (the end away from the elbow) is fixed.
   The forearm is driven by the exact rotation u = R(theta)(X - p) + p - X of **all** its nodes
   about the elbow axis (the paper: "prescribed displacements ... to rotate the forearm"). The
@@ -58,12 +58,12 @@ end" read backwards.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
-from meshing.export.deck import MUSCLE_MATRIX
+from meshing.tendons import add_trusses, tendon_trusses
 from myomesh.atomic import write_json, write_text
 from myomesh.errors import InputError
 from myomesh.mesh import Mesh
@@ -75,15 +75,13 @@ MUSCLE = "biceps"
 FIXED_FRACTION = 0.15          # proximal fraction of the humerus length that is clamped
 TIE_FACTOR = 1.5               # radius-ulna tie springs up to 1.5 element sizes apart
 FASCIA_FACTOR = 2.0            # biceps-humerus fascia springs up to 2 element sizes apart
-APONEUROSIS_FACTOR = 3.01      # depth of the biceps' distal end slab tied to its tendon,
-                               # element sizes
 PROXIMAL_END_FRACTION = 0.15   # the proximal 15 % of the biceps' length holds its tendon
 PROXIMAL_TENDON_MM = 90.0      # long head tendon, origin to musculotendinous junction (~9 cm)
 FOUNDATION_DISTANCE_MM = 1.0e4 # anchors of the biceps' transverse support springs
-FOUNDATION_FACTOR = 0.01       # their stiffness per node and direction, x shear modulus x h:
-                               # ~10 N/mm in all against a sideways drift of the belly, while
-                               # at mu h (100x) they confined its lateral bulging, and the
-                               # pressure took most of the fibre force (67 N of ~290 N)
+FOUNDATION_FACTOR = 0.01       # their stiffness per node and direction, x shear modulus x h
+                               # (0.6 mN/mm at 10 kPa, 6 mm): they hold the belly against a
+                               # sideways drift; at mu h (100x) they confined its lateral
+                               # bulging, and the pressure took most of the fibre force
 LINK_FACTOR = 1.0e3            # hinge/tie stiffness = 1e3 x E x element size (docs/deck.md)
 START_DT = 0.25                # s: the first increment of the flexion, while the activation rises
                                # from zero; the solver grows dt to the protocol's increment after
@@ -182,18 +180,6 @@ def tie_pairs(mesh: Mesh, a: str, b: str, max_gap_mm: float) -> np.ndarray:
     return np.stack([nodes_a[keep], nodes_b[idx[keep]]], axis=1).astype(np.int64)
 
 
-def end_slab(mesh: Mesh, attached: np.ndarray, depth_mm: float) -> np.ndarray:
-    """Biceps node ids of the muscle end that holds the nodes ``attached``: those beyond them
-    along the muscle's principal axis, from ``depth_mm`` before the first of them to the
-    muscle's extreme (``attached`` included)."""
-    muscle = np.unique(mesh.hexes[mesh.hex_sets[MUSCLE]])
-    centre, axes = principal_axis(mesh.nodes[muscle])
-    s = (mesh.nodes[muscle] - centre) @ axes[0]                               # (m,)
-    s_att = (mesh.nodes[attached] - centre) @ axes[0]                         # (t,)
-    side = np.sign(s_att.mean()) or 1.0
-    return muscle[side * s >= (side * s_att).min() - depth_mm]
-
-
 def proximal_direction(mesh: Mesh, frame: ElbowFrame) -> tuple[np.ndarray, np.ndarray,
                                                                   np.ndarray]:
     """Biceps node ids (m,), their centroid (3,) and the unit principal axis (3,) pointing
@@ -213,39 +199,60 @@ def proximal_end_nodes(mesh: Mesh, frame: ElbowFrame, fraction: float) -> np.nda
     return muscle[s >= s.max() - fraction * (s.max() - s.min())]
 
 
-def proximal_tendon(mesh: Mesh, area_mm2: float, modulus_mpa: float, length_mm: float,
-                    frame: ElbowFrame) -> dict:
+def proximal_tendon(mesh: Mesh, area_mm2: float, modulus_mpa: float,
+                    anchor: np.ndarray) -> dict:
     """The long head's tendon as ground springs from every node of ``biceps_proximal_end`` to
-    one fixed point ``length_mm`` beyond the muscle's proximal end along its principal axis
-    (the supraglenoid tubercle of the scapula, outside the image, fixed with the clamped
-    humerus). Each spring is 1/n of a tendon of cross-section ``area_mm2`` (the deck gives it
-    the distal tendon's): k = E A / (n L) N/mm."""
+    the fixed point ``anchor`` (3,) mm (the supraglenoid tubercle of the scapula, outside the
+    image, fixed with the clamped humerus: :func:`fleshy_arm`). Each spring is 1/n of a tendon
+    of cross-section ``area_mm2`` (the deck gives it the distal tendon's) and of the length L
+    from the end's centroid to the anchor: k = E A / (n L) N/mm."""
     end = mesh.node_sets["biceps_proximal_end"]
-    out = proximal_direction(mesh, frame)[2]
-    anchor = mesh.nodes[end].mean(axis=0) + length_mm * out                   # (3,)
+    length = float(np.linalg.norm(np.asarray(anchor) - mesh.nodes[end].mean(axis=0)))
     return {"name": f"{MUSCLE}_tendon_proximal", "type": "ground",
-            "node_set": "biceps_proximal_end", "anchor": anchor.round(3).tolist(),
-            "stiffness": modulus_mpa * area_mm2 / (len(end) * length_mm)}
+            "node_set": "biceps_proximal_end", "anchor": np.round(anchor, 3).tolist(),
+            "stiffness": modulus_mpa * area_mm2 / (len(end) * length)}
 
 
-def aponeurosis_pairs(mesh: Mesh, tendons: list[str], depth_mm: float) -> np.ndarray:
-    """(k, 2) node pairs (biceps end node, nearest node the tendon attaches to) that make each
-    tendon pull on the whole end of the muscle it inserts into, as the aponeurosis does: every
-    node of the tendon's :func:`end_slab` that the tendon does not reach is tied to the nearest
-    node it does. Tying only the neighbours of the attached nodes (round 2) left most fibres of
-    the 3-D biceps ending free inside the muscle, joined to the tendon through the matrix's
-    shear alone."""
-    muscle = np.unique(mesh.hexes[mesh.hex_sets[MUSCLE]])
-    pairs = []
-    for tendon in tendons:
-        ends = np.unique(mesh.trusses[mesh.truss_sets[tendon]].ravel())
-        attached = muscle[np.isin(muscle, ends)]                              # (t,)
-        if not len(attached):
-            continue
-        slab = np.setdiff1d(end_slab(mesh, attached, depth_mm), attached)     # (k,)
-        d = np.linalg.norm(mesh.nodes[slab, None, :] - mesh.nodes[None, attached, :], axis=2)
-        pairs += zip(slab, attached[np.argmin(d, axis=1)])
-    return np.array(pairs, dtype=np.int64).reshape(-1, 2)
+def fleshy_arm(mesh: Mesh, architecture: Architecture, frame: ElbowFrame, distal: str,
+               modulus_mpa: float) -> tuple[Mesh, np.ndarray]:
+    """The arm with the biceps' fleshy part alone, and the proximal tendon's anchor (3,) mm.
+
+    ``mesh`` is the arm with the whole biceps label, its node set ``biceps_proximal_end`` (the
+    label's proximal end) and its distal tendon trusses ``distal``. The tendinous hexes of
+    ``architecture`` are left out, and the tendons take hold of the fleshy part's end faces
+    (the nodes it shares with the tendinous hexes, split at its middle along the principal
+    axis; an end without tendinous hexes keeps the label's end):
+
+    - distal: the trusses are rebuilt (meshing/tendons.py) from every node of the end face
+      (node set ``biceps_distal_end``) to the nearest node of the insertion footprint (node set
+      ``biceps_insertion``, the bone nodes the mesh's trusses reached);
+    - proximal: ``biceps_proximal_end`` becomes the end face; the anchor stays where the long
+      head's tendon leaves the whole label, ``PROXIMAL_TENDON_MM`` beyond its proximal end
+      along the muscle's principal axis.
+    """
+    fleshy = architecture.fleshy                                              # (f,)
+    fleshy_nodes = np.unique(mesh.hexes[fleshy])
+    face = np.intersect1d(fleshy_nodes, mesh.hexes[architecture.tendinous])
+    _, centre, out = proximal_direction(mesh, frame)
+    s = (mesh.nodes - centre) @ out                                           # (n,)
+    upper = s[face] > np.median(s[fleshy_nodes])
+    trusses = mesh.trusses[mesh.truss_sets[distal]]                           # muscle, bone
+    label_end = mesh.node_sets["biceps_proximal_end"]
+    anchor = mesh.nodes[label_end].mean(axis=0) + PROXIMAL_TENDON_MM * out    # (3,)
+    sets = {**mesh.node_sets, "biceps_nodes": fleshy_nodes,
+            "biceps_proximal_end": face[upper] if upper.any() else label_end,
+            "biceps_distal_end": face[~upper] if (~upper).any() else np.unique(trusses[:, 0]),
+            "biceps_insertion": np.unique(trusses[:, 1])}
+    bones = [b for b in (UPPER_ARM, *FOREARM_BONES) if b in mesh.hex_sets]
+    zones = list(architecture.zones)
+    cut = submesh(replace(mesh, hex_sets={**mesh.hex_sets, MUSCLE: fleshy,
+                                          **{z: ids for z, (ids, _) in
+                                             architecture.zones.items()}}),
+                  bones + [MUSCLE] + zones, [], sets)
+    tendon = tendon_trusses(cut, cut.hex_sets[MUSCLE], cut.node_sets["biceps_distal_end"],
+                            cut.node_sets["biceps_insertion"], name=distal,
+                            modulus_mpa=modulus_mpa)
+    return add_trusses(cut, tendon), anchor
 
 
 def foundation_springs(mesh: Mesh, stiffness: float) -> list[dict]:
@@ -332,7 +339,6 @@ def submesh(mesh: Mesh, hex_sets: list[str], truss_sets: list[str],
 # Solver material types (solver/materials registry names).
 BONE_TYPE = "neo_hookean"
 TENDON_TYPE = "tendon_linear"
-TENDON_SOLID_TYPE = "tendon_solid"
 MUSCLE_HEX_TYPE = "hill_muscle"
 MUSCLE_TRUSS_TYPE = "hill_truss"
 
@@ -347,10 +353,22 @@ HILL_DEFAULTS = {"phi": 0.9, "E_E": 0.05,
                                  {"name": "type_IIa", "library": "type_IIa", "fraction": 0.536}]}
 
 
-# The 3-D biceps' connective matrix (hill_muscle, solver/materials/muscle_matrix.py; the
-# meshing deck export's values): shear and volume only; along the fibres the hexes carry the 1-D
-# law with the truss's E_E, plus the passive fibre tension of whole muscle (Morrow et al. 2010).
-HEX_MATRIX_DEFAULTS = {**MUSCLE_MATRIX, "passive_modulus": 0.45}
+# The 3-D biceps' connective matrix (hill_muscle, solver/materials/muscle_matrix.py) and passive
+# fibre tension (docs/validation.md, "3-D biceps", for the measurements behind each value):
+# - shear modulus 10 kPa, the top of passive muscle's measured 0.5-10 kPa (Blemker et al. 2005
+#   use 0.5 kPa). A stiffer matrix (0.15 MPa, session 3) resisted the shortening sections'
+#   unequal bulging and took ~40 % of the active force in flexion; 5 kPa inverted an element at
+#   full flexion on a phantom of another noise seed.
+# - bulk modulus 10x the shear modulus (nu = 0.45) in standard hexes: the fibres' own mode (a
+#   stretch along a0 with equal lateral contraction) costs the matrix nothing, so the median
+#   volume change stays ~2 %; F-bar hexes with a nearly incompressible soft matrix inverted under
+#   40 % fibre shortening, and standard hexes lock as nu -> 0.5.
+# - along the fibres the 1-D law with the truss's E_E, plus Thelen's (2003) passive tension
+#   scaled by the maximal isometric stress phi sigma0 (0.9 x 0.30 MPa). Without it, or with a
+#   linear 0.45 MPa (Morrow et al. 2010's small-strain modulus), the fleshy ends localised on
+#   the descending limb of Gordon's curve in the eccentric return (fibre stretch up to 1.7).
+HEX_MATRIX_DEFAULTS = {"shear_modulus": 0.01, "bulk_modulus": 0.1, "passive_stress": 0.27}
+MUSCLE_HEX_FORMULATION = "standard"
 
 
 def hill_parameters(overrides: dict, hex3d: bool) -> dict:
@@ -360,12 +378,13 @@ def hill_parameters(overrides: dict, hex3d: bool) -> dict:
 
 
 def build_deck(mesh: Mesh, frame: ElbowFrame, cfg, element_size_mm: float,
-               architecture: Architecture | None = None, mesh_file: str = "mesh.vtu") -> dict:
+               architecture: Architecture | None = None,
+               proximal_anchor: np.ndarray | None = None, mesh_file: str = "mesh.vtu") -> dict:
     """The solver deck (docs/deck.md, version 1) of the arm experiment for the arm ``mesh``
-    (a :func:`submesh` carrying the node sets of :func:`arm_sets`, and for ``hex3d`` also
-    ``biceps_proximal_end``, the hold of the proximal tendon, and the hex sets of the biceps'
-    ``architecture``: one ``hill_muscle`` block per fleshy zone, ``tendon_solid`` for the
-    tendinous ends)."""
+    (a :func:`submesh` carrying the node sets of :func:`arm_sets`; for ``hex3d`` the
+    :func:`fleshy_arm`, whose ``biceps_proximal_end`` the proximal tendon holds from
+    ``proximal_anchor`` (3,) mm, with one ``hill_muscle`` block per zone of the biceps'
+    ``architecture``)."""
     model, protocol = cfg.model, cfg.protocol
     curves, t_flex, t_end = protocol_curves(protocol, frame.imaged_angle_deg)
     k_link = LINK_FACTOR * model.bone.youngs_modulus_mpa * element_size_mm
@@ -381,16 +400,8 @@ def build_deck(mesh: Mesh, frame: ElbowFrame, cfg, element_size_mm: float,
     if hex3d:
         for zone, (_, r) in architecture.zones.items():
             blocks.append({"name": zone, "material": zone, "hex_set": zone,
-                           "activation": "activation"})
-            materials[zone] = {**muscle, "phi": round(r * hill["phi"], 6),
-                               "passive_modulus": round(r * hill["passive_modulus"], 6)}
-        if len(architecture.tendinous):
-            tendinous = architecture.tendinous_set
-            blocks.append({"name": tendinous, "material": tendinous, "hex_set": tendinous})
-            materials[tendinous] = {"type": TENDON_SOLID_TYPE,
-                                    "E": model.tendon.youngs_modulus_mpa,
-                                    "shear_modulus": hill["shear_modulus"],
-                                    "bulk_modulus": hill["bulk_modulus"]}
+                           "formulation": MUSCLE_HEX_FORMULATION, "activation": "activation"})
+            materials[zone] = {**muscle, "fibre_fraction": r}
         blocks += [{"name": t, "material": "tendon", "truss_set": t} for t in tendons]
         materials["tendon"] = {"type": TENDON_TYPE, "E": model.tendon.youngs_modulus_mpa}
     else:
@@ -430,14 +441,10 @@ def build_deck(mesh: Mesh, frame: ElbowFrame, cfg, element_size_mm: float,
         springs.append({"name": "fascia", "type": "node_node", "pairs": fascia.tolist(),
                         "stiffness": hill["E_E"] * element_size_mm})
     if hex3d:
-        aponeurosis = aponeurosis_pairs(mesh, tendons, APONEUROSIS_FACTOR * element_size_mm)
-        springs.append({"name": "aponeurosis", "type": "node_node",
-                        "pairs": aponeurosis.tolist(),
-                        "stiffness": hill["bulk_modulus"] * element_size_mm})
         distal_area = float(sum(mesh.truss_data["area"][mesh.truss_sets[t]].sum()
                                 for t in tendons))
         springs.append(proximal_tendon(mesh, distal_area, model.tendon.youngs_modulus_mpa,
-                                       PROXIMAL_TENDON_MM, frame))
+                                       proximal_anchor))
         springs += foundation_springs(mesh, FOUNDATION_FACTOR * hill["shear_modulus"]
                                       * element_size_mm)
     if springs:
@@ -470,19 +477,20 @@ def model_stage(ctx) -> dict:
     if hex3d:
         distal = distal_truss_set(mesh, tendons, sets["forearm"])
         sets["biceps_proximal_end"] = proximal_end_nodes(mesh, frame, PROXIMAL_END_FRACTION)
-        arm = submesh(mesh, bones + [MUSCLE], [distal], sets)
-        architecture = fusiform_architecture(arm, MUSCLE,
+        whole = submesh(mesh, bones + [MUSCLE], [distal], sets)
+        architecture = fusiform_architecture(whole, MUSCLE,
                                              cfg.model.muscle.fibre_length_at_extension_mm,
                                              cfg.mesh.element_size_mm)
-        arm.hex_sets.update(architecture.hex_sets())
+        arm, anchor = fleshy_arm(whole, architecture, frame, distal,
+                                 cfg.model.tendon.youngs_modulus_mpa)
     else:
         arm = hill_line(submesh(mesh, bones, [], sets), landmarks,
                         cfg.model.muscle.fibre_length_at_extension_mm,
                         muscle_volume_mm3(mesh, where) / cfg.model.muscle.optimal_fibre_length_mm,
                         where)
-        architecture = None
+        architecture = anchor = None
     trusses = sorted(arm.truss_sets)
-    deck = build_deck(arm, frame, cfg, cfg.mesh.element_size_mm, architecture)
+    deck = build_deck(arm, frame, cfg, cfg.mesh.element_size_mm, architecture, anchor)
     write_mesh(ctx.output("mesh.vtu"), arm)
     write_text(ctx.output("deck.yaml"),
                "# myomesh arm experiment deck (docs/deck.md); run: myomesh solve deck.yaml --out DIR\n"

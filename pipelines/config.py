@@ -96,7 +96,7 @@ class MuscleConfig:
     ``hill`` goes verbatim to the solver's Hill material (its own parameter names).
     """
 
-    kind: str = "truss1d"
+    kind: str = "hex3d"
     optimal_fibre_length_mm: float = 128.0
     fibre_length_at_extension_mm: float = 164.0
     hill: dict = field(default_factory=dict)
@@ -213,7 +213,7 @@ def _model(s: Section) -> ModelConfig:
     t.done()
     m = s.section("muscle", {})
     muscle = MuscleConfig(
-        kind=m.string("kind", "truss1d", choices=("hex3d", "truss1d")),
+        kind=m.string("kind", "hex3d", choices=("hex3d", "truss1d")),
         optimal_fibre_length_mm=m.number("optimal_fibre_length_mm", 128.0, positive=True),
         fibre_length_at_extension_mm=m.number("fibre_length_at_extension_mm", 164.0,
                                               positive=True),
@@ -323,7 +323,7 @@ model:
   tendon:                      # linear-elastic trusses (Maganaris & Paul 1999)
     youngs_modulus_mpa: 1200.0
   muscle:
-    kind: truss1d              # truss1d: the paper's 1-D Hill truss | hex3d: 3-D Hill hexes + tendon trusses
+    kind: hex3d                # hex3d: 3-D Hill hexes + tendon trusses | truss1d: the paper's 1-D Hill truss
     optimal_fibre_length_mm: 128.0       # Murray, Buchanan & Delp 2000 (biceps long head)
     fibre_length_at_extension_mm: 164.0  # prestretch = 164 / 128 at the imaged posture (docs/validation.md)
     hill: {}                   # overrides of the solver's Hill material parameters (docs/fiber.md)

@@ -35,7 +35,7 @@ from myomesh.mesh import Mesh
 
 BONE = {"type": "neo_hookean", "E": 17000.0, "nu": 0.3}
 MUSCLE = {"phi": 0.8, "E_E": 0.05}
-MUSCLE_MATRIX = {"shear_modulus": 0.15, "bulk_modulus": 15.0}   # also the arm model's
+MUSCLE_MATRIX = {"shear_modulus": 0.15, "bulk_modulus": 15.0}
 LIBRARY = ("type_I", "type_IIa", "type_IIx", "generic")
 ACTIVATION = [[0.0, 0.0], [0.2, 1.0], [1.0, 1.0]]
 STEP = {"name": "isometric", "t_end": 1.0, "dt": 0.05}

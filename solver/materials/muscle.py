@@ -24,15 +24,19 @@ with ``dP_f/dlam_p`` the consistent Hill tangent of eqs. (12)-(13).
 
 3-D ``hill_muscle`` (eqs. 10, 13, 14 in a total-Lagrangian setting)::
 
-    S = S_m(C; a0) + ((P + P_t) / lam_f) a0 (x) a0
-    D = D_m + ((dP + dP_t)/dlam_f / lam_f^2 - (P + P_t) / lam_f^3) a0 (x) a0 (x) a0 (x) a0
+    S = S_m(C; a0) + (r (P + P_t) / lam_f) a0 (x) a0
+    D = D_m + r ((dP + dP_t)/dlam_f / lam_f^2 - (P + P_t) / lam_f^3) a0 (x) a0 (x) a0 (x) a0
 
 so along the fibres the solid carries the 1-D law of ``hill_truss`` (a uniaxial test with free
-lateral faces reproduces it exactly) plus ``P_t``, a passive fibre stress in tension only
-(:func:`passive_tension`, modulus ``passive_modulus``, default 0): titin and the crimped
-collagen of the endomysium resist a stretched fibre, not a shortened one. It also keeps the
-fibres stable where they lengthen on the descending limb of Gordon's curve, whose slope
-(about -1.5 sigma0 per unit stretch) a 3-D body would otherwise localise on.
+lateral faces reproduces it exactly), scaled by ``r = fibre_fraction`` (default 1), the volume
+fraction of the element that fascicles fill (a thick section of a fusiform muscle holds the same
+fascicles as its thinnest one, pipelines/architecture.py, and the rest of it is matrix), plus
+``P_t``, a passive fibre stress in tension only (:func:`passive_tension`: Thelen's 2003
+passive force-length curve, OpenSim's ``Thelen2003Muscle``, scaled by ``passive_stress``,
+default 0): titin and the connective tissue resist a stretched fibre, not a shortened one. It
+also keeps the fibres stable where they lengthen on the descending limb of Gordon's curve,
+whose slope, ``-1.5 phi sigma0`` per unit sarcomere stretch, a 3-D body otherwise localises
+on: the passive slope exceeds it from ``l ~ 1.37`` on (with ``passive_stress = phi sigma0``).
 
 ``S_m, D_m`` is the connective matrix of :mod:`solver.materials.muscle_matrix`: shear modulus
 ``shear_modulus`` across the fibres (twice it along them) and bulk modulus ``bulk_modulus``,
@@ -61,8 +65,6 @@ from solver.materials.muscle_matrix import (add_fibre_stress, fibre_stretch, mat
                                             reference_fibre)
 from solver.materials.hill import (DEFAULT_GORDON, HillMuscle, hill_update, total_fibre_stress,
                                    total_fibre_tangent)
-
-PASSIVE_TOE = 0.05   # fibre strain where the passive fibre stress of hill_muscle turns linear
 
 HILL_PARAMS = (
     Param("phi", "1", "active volume fraction phi (eq. 10)", minimum=0.0, maximum=1.0),
@@ -157,22 +159,31 @@ class HillMaterial(Material):
         return up, {"sigma_s": up.sigma_s, "lam_p": lam_p}
 
 
-def passive_tension(lam_f: np.ndarray, modulus: float) -> tuple[np.ndarray, np.ndarray]:
-    """Passive fibre stress ``P_t`` (P,) MPa and ``dP_t/dlam_f`` (P,) for fibre stretch
-    ``lam_f`` (P,) from the imaged posture: zero in fibre compression, a quadratic toe up to
-    ``PASSIVE_TOE`` strain, then linear with ``modulus`` (C1 at both ends)::
+def passive_tension(lam_f: np.ndarray, prestretch: float, stress: float, shape: float,
+                    strain: float) -> tuple[np.ndarray, np.ndarray]:
+    """Passive fibre stress ``P_t`` (P,) MPa and ``dP_t/dlam_f`` (P,) at fibre stretch
+    ``lam_f`` (P,) from the imaged posture: Thelen's (2003) passive force-length curve at the
+    sarcomere stretch ``l = prestretch lam_f``, of ``stress`` times its value, less its value in
+    the imaged posture (which the unmodelled tissues hold there), in fibre tension only::
 
-        P_t = 0                                          lam_f <= 1
-        P_t = modulus (lam_f - 1)^2 / (2 e_t)            1 < lam_f <= 1 + e_t
-        P_t = modulus (lam_f - 1 - e_t / 2)              lam_f > 1 + e_t
+        F_PE(l) = (exp(shape (l - 1) / strain) - 1) / (exp(shape) - 1)     l > 1, else 0
+        P_t = stress (F_PE(prestretch lam_f) - F_PE(prestretch))           lam_f > 1, else 0
+
+    ``shape`` (Thelen's k_PE = 4) and ``strain`` (his epsilon_0 = 0.6, the fibre strain beyond
+    optimal length where the passive force equals the maximal isometric one).
     """
-    e = np.asarray(lam_f, dtype=np.float64) - 1.0                          # (P,)
-    toe = (e > 0) & (e <= PASSIVE_TOE)
-    lin = e > PASSIVE_TOE
-    P = np.where(toe, modulus * e**2 / (2 * PASSIVE_TOE),
-                 np.where(lin, modulus * (e - PASSIVE_TOE / 2), 0.0))      # (P,)
-    dP = np.where(toe, modulus * e / PASSIVE_TOE, np.where(lin, modulus, 0.0))  # (P,)
-    return P, dP
+    lam_f = np.asarray(lam_f, dtype=np.float64)                            # (P,)
+
+    def curve(l):
+        x = np.maximum(l - 1.0, 0.0)
+        return np.expm1(shape * x / strain) / np.expm1(shape), \
+            np.where(l > 1.0, shape / strain * np.exp(shape * x / strain) / np.expm1(shape), 0.0)
+
+    f, df = curve(prestretch * lam_f)                                      # (P,), (P,)
+    f0 = curve(np.float64(prestretch))[0]
+    pulled = lam_f > 1.0
+    return np.where(pulled, stress * (f - f0), 0.0), \
+        np.where(pulled, stress * prestretch * df, 0.0)
 
 
 @register
@@ -187,21 +198,33 @@ class HillMuscleSolid(HillMaterial):
               "fibres (twice it along them)", positive=True),
         Param("bulk_modulus", "MPa", "bulk modulus of the muscle (nearly incompressible: "
               "many times the fibre stress)", positive=True),
-        Param("passive_modulus", "MPa", "modulus of the passive fibre stress, in fibre "
-              "tension only (titin, crimped collagen)", default=0.0, minimum=0.0),
+        Param("passive_stress", "MPa", "scale of the passive fibre stress (Thelen's passive "
+              "force-length curve times it: phi sigma0 for the maximal isometric stress), in "
+              "fibre tension only (titin, connective tissue)", default=0.0, minimum=0.0),
+        Param("passive_shape", "1", "exponential shape factor k_PE of the passive curve",
+              default=4.0, positive=True),
+        Param("passive_strain", "1", "fibre strain beyond optimal length at which the passive "
+              "force equals passive_stress (epsilon_0)", default=0.6, positive=True),
+        Param("fibre_fraction", "1", "volume fraction r of the element filled by fascicles "
+              "(fibres with their connective tissue); the rest is matrix only: the fibre "
+              "stress r (P + P_t)", default=1.0, minimum=0.0, maximum=1.0),
     )
 
     def __init__(self, **values: Any):
         super().__init__(**values)
         self.mu = values["shear_modulus"]
         self.bulk = values["bulk_modulus"]
-        self.passive = values["passive_modulus"]
+        self.passive = (values["passive_stress"], values["passive_shape"],
+                        values["passive_strain"])
+        self.r = values["fibre_fraction"]
 
     def _fibre_stress(self, lam_f: np.ndarray, stress_active: np.ndarray):
-        """Nominal fibre stress ``P + P_t`` (P,) MPa of the 1-D law with the passive tension,
-        and ``dP_t/dlam_f`` (P,), at fibre stretch ``lam_f`` (P,) and series sum (P,)."""
-        P_t, dP_t = passive_tension(lam_f, self.passive)                   # (P,), (P,)
-        return total_fibre_stress(self.muscle, lam_f, stress_active)[0] + P_t, dP_t
+        """Nominal fibre stress ``r (P + P_t)`` (P,) MPa of the 1-D law with the passive
+        tension, and ``r dP_t/dlam_f`` (P,), at fibre stretch ``lam_f`` (P,) and series sum
+        (P,)."""
+        P_t, dP_t = passive_tension(lam_f, self.prestretch, *self.passive)  # (P,), (P,)
+        return self.r * (total_fibre_stress(self.muscle, lam_f, stress_active)[0] + P_t), \
+            self.r * dP_t
 
     def evaluate(self, F: np.ndarray, state: dict, ctx: PointContext):
         """S (P,3,3), D (P,3,3,3,3) MPa and the trial state, for F (P,3,3)."""
@@ -211,7 +234,8 @@ class HillMuscleSolid(HillMaterial):
         up, new_state = self.update(lam_p, state, ctx)
         S, D = matrix_response(F, a0, self.mu, self.bulk)                  # (P,3,3), (P,3,3,3,3)
         P, dP_t = self._fibre_stress(lam_f, up.stress_active)              # (P,), (P,)
-        dP = total_fibre_tangent(self.muscle, self.prestretch * up.dstress_active_dlam) + dP_t
+        dP = self.r * total_fibre_tangent(self.muscle, self.prestretch * up.dstress_active_dlam) \
+            + dP_t
         add_fibre_stress(S, D, a0, lam_f, P, dP)
         return S, D, new_state
 
@@ -225,7 +249,9 @@ class HillMuscleSolid(HillMaterial):
         return S
 
     def point_outputs(self, F: np.ndarray, state: dict, ctx: PointContext) -> dict:
-        return self.active_outputs(state, ctx)
+        out = self.active_outputs(state, ctx)
+        out["active_stress"] *= self.r
+        return out
 
 
 @register

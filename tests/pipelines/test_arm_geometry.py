@@ -133,18 +133,35 @@ def test_protocol_curves():
     assert curves["activation"] == [[0.0, 0.0], [2.0, 0.8], [23.0, 0.8]]
 
 
-def test_aponeurosis_ties_the_whole_muscle_end_to_the_tendon():
-    """The toy biceps is a 2 x 2 x 10 block of 5 mm hexes along z (z = 20 .. 70) and its distal
-    tendon starts at a corner node at z = 20. The end slab 5.05 mm deep holds the 3 x 3 nodes of
-    the layers z = 20 and z = 25: 18 nodes, the corner itself excluded, each tied to the
-    corner, the only attached node."""
+def test_fleshy_arm_hangs_the_fleshy_part_on_tendon_trusses_at_its_end_faces():
+    """The toy biceps is a 2 x 2 x 10 block of 5 mm hexes along z (z = 20 .. 70). With the
+    fleshy part z = 30 .. 60 (24 hexes) and tendinous ends, the arm keeps the 24 fleshy hexes;
+    the distal tendon is 9 trusses from the 3 x 3 face nodes at z = 30 to the radius node the
+    mesh's truss reached, each 1/9 of the face's 100 mm²; the proximal face is the 9 nodes at
+    z = 60, and the anchor lies 90 mm beyond the label's proximal end (its 15 %: z = 65, 70)."""
+    from pipelines.architecture import Architecture
     mesh = toy_arm()
-    pairs = arm.aponeurosis_pairs(mesh, ["biceps_tendon_distal"], 5.05)
-    corner = mesh.trusses[0, 0]
-    assert len(pairs) == 17 and np.all(pairs[:, 1] == corner)
-    assert corner not in pairs[:, 0] and len(np.unique(pairs[:, 0])) == 17
-    assert np.all(mesh.nodes[pairs[:, 0], 2] <= 25.0 + 1e-9)
-    assert np.isin(pairs[:, 0], np.unique(mesh.hexes[mesh.hex_sets["biceps"]])).all()
+    frame = arm.elbow_frame(LANDMARKS, JointConfig(), mesh, 0.0, "toy")
+    mesh.node_sets["biceps_proximal_end"] = arm.proximal_end_nodes(mesh, frame, 0.15)
+    ids = mesh.hex_sets["biceps"]
+    z = mesh.nodes[mesh.hexes[ids]].mean(axis=1)[:, 2]
+    fleshy = (z > 30) & (z < 60)
+    a = Architecture({"biceps_zone_100": (ids[fleshy], 1.0)}, ids[~fleshy], {})
+    radius_node = mesh.trusses[0, 1]
+    cut, anchor = arm.fleshy_arm(mesh, a, frame, "biceps_tendon_distal", 1200.0)
+    assert len(cut.hex_sets["biceps"]) == 24 and len(cut.hex_sets["biceps_zone_100"]) == 24
+    assert cut.n_hexes == mesh.n_hexes - 16
+    t = cut.trusses[cut.truss_sets["biceps_tendon_distal"]]
+    assert len(t) == 9 and np.allclose(cut.nodes[t[:, 0], 2], 30.0)
+    assert np.allclose(cut.nodes[t[:, 1]], mesh.nodes[radius_node])
+    assert np.allclose(cut.truss_data["area"], 100.0 / 9)
+    assert np.allclose(cut.truss_data["modulus"], 1200.0)
+    assert np.allclose(cut.nodes[cut.node_sets["biceps_proximal_end"], 2], 60.0)
+    assert len(cut.node_sets["biceps_proximal_end"]) == 9
+    assert np.allclose(anchor, [0.0, -35.0, 67.5 + 90.0])
+    assert len(cut.node_sets["biceps_nodes"]) == 3 * 3 * 7
+    spring = arm.proximal_tendon(cut, 30.0, 1200.0, anchor)
+    assert spring["stiffness"] == pytest.approx(1200.0 * 30.0 / (9 * 97.5))
 
 
 def test_foundation_springs_hold_the_belly_across_its_axis_only():
@@ -163,22 +180,13 @@ def test_foundation_springs_hold_the_belly_across_its_axis_only():
     assert abs(directions[0] @ directions[1]) < 1e-6
     assert all(sp["stiffness"] == 0.5 for sp in springs)
 
-def test_proximal_tendon_pulls_the_proximal_end_along_the_muscle_axis():
+def test_proximal_end_is_the_proximal_fifteen_percent_of_the_muscle():
     """The toy biceps runs z = 20 .. 70 mm away from the elbow at the origin, so its proximal
-    end is at z = 70: 15 % of its 50 mm length holds the layers z = 65 and 70 (18 nodes). The
-    tendon is 18 ground springs to one point 90 mm beyond their centroid along +z, each of
-    k = E A / (n L)."""
+    end is at z = 70: 15 % of its 50 mm length holds the layers z = 65 and 70 (18 nodes)."""
     mesh = toy_arm()
     frame = arm.elbow_frame(LANDMARKS, JointConfig(), mesh, 0.0, "toy")
     end = arm.proximal_end_nodes(mesh, frame, 0.15)
     assert len(end) == 18 and np.all(mesh.nodes[end, 2] >= 65.0 - 1e-9)
-    mesh.node_sets["biceps_proximal_end"] = end
-    mesh.node_sets["biceps_nodes"] = np.unique(mesh.hexes[mesh.hex_sets["biceps"]])
-    spring = arm.proximal_tendon(mesh, 30.0, 1200.0, 90.0, frame)
-    centroid = mesh.nodes[end].mean(axis=0)
-    assert np.allclose(spring["anchor"], centroid + [0.0, 0.0, 90.0], atol=1e-3)
-    assert spring["type"] == "ground" and spring["node_set"] == "biceps_proximal_end"
-    assert spring["stiffness"] == pytest.approx(1200.0 * 30.0 / (18 * 90.0))
 
 
 def stacked_muscle(columns, h):
@@ -193,6 +201,7 @@ def stacked_muscle(columns, h):
         z += count
     cells = np.concatenate(cells)
     return Mesh(nodes=np.concatenate(nodes), hexes=cells,
+                hex_data={"fibre": np.tile([0.0, 0.0, 1.0], (len(cells), 1))},
                 hex_sets={"biceps": np.arange(len(cells))})
 
 
@@ -223,3 +232,21 @@ def test_fusiform_architecture_of_a_label_shorter_than_its_fibres_is_all_fleshy(
     a = fusiform_architecture(mesh, "biceps", 164.0, 1.0)
     assert len(a.tendinous) == 0 and list(a.zones) == ["biceps_zone_100"]
     assert len(a.zones["biceps_zone_100"][0]) == 20
+
+
+def test_fibre_area_of_a_section_counts_the_fibres_obliquity():
+    """A 2 x 2 x 10 column (1 mm hexes, sections of 4 mm²) whose last two sections' fibres are
+    tilted 60° from its axis: those sections pull along the axis with cos² 60° = 1/4 of their
+    area (1 mm²), so they set the fibre area, hold all the fibres (r = 1), and the straight
+    sections hold 1/4 of theirs: every section's axial capacity sum(r V cos²) / h is 1 mm²."""
+    from pipelines.architecture import fusiform_architecture, sections
+    mesh = stacked_muscle([(2, 10)], 1.0)
+    z = mesh.nodes[mesh.hexes].mean(axis=1)[:, 2]
+    tilted = z > 8.0
+    mesh.hex_data["fibre"][tilted] = [np.sin(np.pi / 3), 0.0, np.cos(np.pi / 3)]
+    index, area = sections(mesh, mesh.hex_sets["biceps"], 1.0)
+    assert np.allclose(np.sort(area), [1.0, 1.0] + [4.0] * 8)
+    a = fusiform_architecture(mesh, "biceps", 10.0, 1.0)
+    assert a.summary["fibre_area_mm2"] == pytest.approx(1.0)
+    assert set(a.zones) == {"biceps_zone_025", "biceps_zone_100"}
+    assert np.array_equal(np.sort(a.zones["biceps_zone_100"][0]), np.flatnonzero(tilted))

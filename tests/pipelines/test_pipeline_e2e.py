@@ -48,8 +48,11 @@ def test_artefacts_exist_and_the_last_line_names_the_report(demo_run):
 def test_torque_peaks_between_70_and_115_degrees_and_falls_at_both_ends(demo_run):
     out, _ = demo_run
     t = torque_rows(out)
-    # the CSV keeps 6 significant digits: 116.667 is within 5e-4 of 135 - 110 / 6
-    assert t["angle_deg"][0] == pytest.approx(135.0 - 110.0 / 6, abs=1e-3)   # first return point
+    # every converged return increment is a point: the first lies within the first of the 6
+    # return increments (135 - 110 / 6 = 116.667, 6 digits in the CSV), earlier if it was cut
+    # back; the last is at 25 deg
+    assert 135.0 - 110.0 / 6 - 1e-3 <= t["angle_deg"][0] < 135.0
+    assert np.all(np.diff(t["angle_deg"]) < 0)
     assert t["angle_deg"][-1] == pytest.approx(25.0, abs=1e-3)
     peak = int(np.argmax(t["torque_reaction_nm"]))
     assert 70.0 <= t["angle_deg"][peak] <= 115.0
@@ -138,37 +141,56 @@ def test_run_killed_mid_stage_resumes(tiny_config, tmp_path):
     assert not list((out / "stages").glob(".tmp-*"))
 
 
-def test_hex3d_biceps_runs_the_protocol_in_equilibrium(tiny_config, tmp_path):
-    """The 3-D Hill hex biceps (model.muscle.kind: hex3d) on the tiny phantom: the whole
-    protocol runs; over the return the reaction moment of the forearm equals the moment of the
-    distal tendon forces (1 % of the peak, as for the 1-D muscle), the muscle pulls (force > 0)
-    and flexes the elbow (torque > 0). Its magnitude and peak angle are a known gap
-    (docs/validation.md), so they are reported, not asserted here."""
-    config = tmp_path / "hex3d.yaml"
+def test_truss1d_option_runs_the_paper_line_muscle(tiny_config, tmp_path):
+    """The paper's 1-D Hill truss (model.muscle.kind: truss1d) on the tiny phantom: over the
+    return the reaction moment equals the moment of the muscle line's forces on the radius
+    (1 % of the peak), the muscle pulls and flexes the elbow, and its torque has the paper's
+    shape too (peak in 70-115 deg, lower at both ends)."""
+    config = tmp_path / "truss1d.yaml"
     config.write_text(tiny_config.read_text()
-                      + "model:\n  muscle: {kind: hex3d}\nreport:\n  render_3d: false\n")
+                      + "model:\n  muscle: {kind: truss1d}\nreport:\n  render_3d: false\n")
     out = tmp_path / "out"
-    summary = run_pipeline(PHANTOM, out, load_config(config))
-    assert summary.report_html.is_file()
+    run_pipeline(PHANTOM, out, load_config(config))
     t = torque_rows(out)
     scale = np.abs(t["torque_reaction_nm"]).max()
     assert np.abs(t["torque_tendon_nm"] - t["torque_reaction_nm"]).max() <= 1e-2 * scale
     assert np.all(t["muscle_force_n"] > 0) and np.all(t["torque_reaction_nm"] > 0)
+    peak = int(np.argmax(t["torque_reaction_nm"]))
+    assert 70.0 <= t["angle_deg"][peak] <= 115.0
+    assert max(t["torque_reaction_nm"][0], t["torque_reaction_nm"][-1]) < scale
+    arm_info = json.loads((out / "stages" / "model" / "arm.json").read_text())
+    assert arm_info["muscle_kind"] == "truss1d" and arm_info["architecture"] is None
+
+
+def test_hex3d_biceps_architecture_tendons_and_fibre_field(demo_run):
+    """The default biceps, 3-D Hill hexes (model.muscle.kind: hex3d): the muscle pulls and
+    flexes the elbow at every return point; the fusiform architecture and the tendon trusses
+    at its end faces are as built; no fleshy element leaves Gordon's curve at the end of the
+    eccentric return."""
+    out, _ = demo_run
+    summary_html = out / "stages" / "report" / "report.html"
+    t = torque_rows(out)
+    assert np.all(t["muscle_force_n"] > 0) and np.all(t["torque_reaction_nm"] > 0)
     arm_info = json.loads((out / "stages" / "model" / "arm.json").read_text())
     assert arm_info["muscle_kind"] == "hex3d"
-    assert {"aponeurosis", "biceps_tendon_proximal"} <= set(arm_info["springs"])
-    # the fusiform architecture: a fleshy part as long as the fibres, tendinous ends, and zones
-    # holding the smallest section's fibres (pipelines/architecture.py)
+    assert "biceps_tendon_proximal" in arm_info["springs"]
+    # the fusiform architecture: a fleshy part as long as the fibres, in zones holding the
+    # smallest section's fibres (pipelines/architecture.py); its tendinous ends are left out
+    # and the tendon trusses hold the fleshy part's end faces
     a = arm_info["architecture"]
     mesh = read_mesh(out / "stages" / "model" / "mesh.vtu")
-    assert a["fleshy_hexes"] + a["tendinous_hexes"] == len(mesh.hex_sets["biceps"])
+    assert a["fleshy_hexes"] == len(mesh.hex_sets["biceps"]) and a["tendinous_hexes"] > 0
     assert abs(a["fleshy_length_mm"] - a["fibre_length_mm"]) <= 8.0       # one 8 mm section
-    assert a["tendinous_hexes"] > 0 and a["fibre_area_mm2"] < a["largest_section_mm2"]
+    assert a["fibre_area_mm2"] < a["largest_section_mm2"]
     assert sum(z["hexes"] for z in a["zones"].values()) == a["fleshy_hexes"]
-    assert "biceps architecture" in summary.report_html.read_text()
+    tendon = mesh.trusses[mesh.truss_sets["biceps_tendon_distal"]]
+    assert np.array_equal(np.sort(tendon[:, 0]), np.sort(mesh.node_sets["biceps_distal_end"]))
+    assert set(tendon[:, 1]) <= set(mesh.node_sets["biceps_insertion"])
+    assert "biceps architecture" in summary_html.read_text()
     # no section localises: at the end of the return the fleshy fibre stretches stay below 1.3
-    # (measured 1.17 here; without the architecture the thin sections of the demo mesh reached
-    # 1.6-2.0 while the belly sat at 0.6)
+    # (prestretch x 1.3 = 1.67, inside Gordon's curve; measured 1.26 here; with the linear
+    # passive fibre law of 0.45 MPa the fleshy ends reached 1.55, and without the architecture
+    # the thin sections of the demo mesh 1.6-2.0 while the belly sat at 0.6)
     last = sorted((out / "stages" / "solve" / "solver" / "frames").glob("frame_*.vtu"))[-1]
     fleshy = np.concatenate([v for k, v in mesh.hex_sets.items() if "_zone_" in k])
     stretch = meshio.read(last).cell_data["fibre_stretch"][0][fleshy]

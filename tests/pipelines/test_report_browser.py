@@ -49,12 +49,13 @@ def test_report_json_holds_the_figures(demo_run):
     assert report["segmentation"]["dice"]["biceps"] >= 0.90
     assert 70.0 <= report["torque"]["peak_angle_deg"] <= 115.0
     assert report["validation"]["rows"][2] == ["shape verdict", "PASS"]
-    assert len(report["torque_angle"]["angle_deg"]) == 6
+    csv_rows = (out / "stages" / "solve" / "torque_angle.csv").read_text().splitlines()[1:]
+    assert len(report["torque_angle"]["angle_deg"]) == len(csv_rows) >= 6   # every return point
     # the error against the tabulated reference uses the run's own curve: recompute one number
     buch = report["validation"]["errors"][0]
     assert buch["file"] == "elbow_flexion_buchanan.csv"
     good = buch["30-110 deg"]
-    assert good["points"] == 9                     # 30..110 deg inside the return 25..117 deg
+    assert good["points"] == 9                     # 30..110 deg inside the return from 25 deg
     angle, torque = (np.array(report["torque_angle"][k]) for k in ("angle_deg",
                                                                    "torque_reaction_nm"))
     order = np.argsort(angle)

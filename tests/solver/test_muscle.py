@@ -89,13 +89,14 @@ def test_material_tangent_matches_finite_differences_with_activation():
             assert np.abs(fd - D[:, :, :, K, L]).max() < 1e-5 * np.abs(D).max()
 
 
-def test_fibre_stress_convention_uniaxial_along_fibre():
-    # F = diag(l, t, t) with a0 = e1: S = S_m + (P / l) e1 (x) e1 with P the 1-D law
+@pytest.mark.parametrize("r", [1.0, 0.35])
+def test_fibre_stress_convention_uniaxial_along_fibre(r):
+    # F = diag(l, t, t) with a0 = e1: S = S_m + (r P / l) e1 (x) e1 with P the 1-D law
     # (1 - phi) E_E (l - 1) + phi P_f (connective tissue stress-free in the imaged posture),
     # P_f = sum_i phi^i sigma_s^i from hill_update at lam_p = prestretch * l (independent call
-    # of the 1-D law), and S_m the matrix alone.
+    # of the 1-D law), r the fibre fraction and S_m the matrix alone.
     pre = 1.1
-    mat = muscle(prestretch=pre)
+    mat = muscle(prestretch=pre, fibre_fraction=r)
     l, t = 1.07, 0.96
     F = np.diag([l, t, t])[None]
     a0 = np.array([[1.0, 0.0, 0.0]])
@@ -107,12 +108,12 @@ def test_fibre_stress_convention_uniaxial_along_fibre():
     S_m = matrix_response(F, a0, mat.mu, mat.bulk)[0]                      # (1,3,3)
     law = (1 - 0.8) * 0.02 * (l - 1) + 0.8 * up.stress_active[0]
     assert np.allclose(new["lam_p"], pre * l) and np.allclose(new["sigma_s"], up.sigma_s)
-    assert l * (S[0, 0, 0] - S_m[0, 0, 0]) == pytest.approx(law, rel=1e-12)
+    assert l * (S[0, 0, 0] - S_m[0, 0, 0]) == pytest.approx(r * law, rel=1e-12)
     assert np.allclose(S[0, 1:, 1:], S_m[0, 1:, 1:], atol=1e-15)
     # results see the same stress from the converged state
     assert np.allclose(mat.stress(F, new, ctx), S, atol=1e-14)
     assert mat.point_outputs(F, new, ctx)["active_stress"][0] == pytest.approx(
-        0.8 * up.stress_active[0], rel=1e-12)
+        r * 0.8 * up.stress_active[0], rel=1e-12)
 
 
 def test_evaluate_returns_trial_state_and_leaves_committed_state_alone():
@@ -150,11 +151,12 @@ def test_isometric_tetanus_single_element_reaches_sigma0_times_phi():
 def test_passive_fibre_tension_uniaxial_closed_form(stretch):
     """Zero activation, one element stretched along its fibre with the lateral faces free:
     the reaction per reference area is the 1-D law (1 - phi) E_E (l - 1) plus the passive
-    tension, 0 in compression, m e^2 / (2 e_t) in the toe (e = l - 1 <= e_t = 0.05) and
-    m (e - e_t / 2) beyond. The matrix holds nothing at this state (J = 1, equal lateral
-    contraction); Newton to 1e-11 N."""
-    m = 0.3
-    block = Hex8Block(UNIT_CUBE, np.arange(8)[None], muscle(passive_modulus=m),
+    tension, 0 in compression and beyond it Thelen's curve at the sarcomere stretch pre * l less
+    its value at pre: s (exp(k (pre l - 1) / e0) - exp(k (pre - 1) / e0)) / (exp(k) - 1).
+    The matrix holds nothing at this state (J = 1, equal lateral contraction); Newton to
+    1e-11 N."""
+    s, k, e0, pre = 0.24, 4.0, 0.6, 1.2
+    block = Hex8Block(UNIT_CUBE, np.arange(8)[None], muscle(passive_stress=s, prestretch=pre),
                       fibre=[[1.0, 0, 0]])
     free = UNIAXIAL_FREE
     u = np.zeros((8, 3))
@@ -162,20 +164,24 @@ def test_passive_fibre_tension_uniaxial_closed_form(stretch):
     u, _, _ = newton_solve([block], 8, u, free, dt=0.01, activations=[0.0])
     fe = block.evaluate(u, block.initial_state(), 0.01, 0.0).fe[0].reshape(8, 3)
     force = fe[UNIAXIAL_RIGHT, 0].sum()
-    e = stretch - 1.0
-    tension = 0.0 if e <= 0 else m * e**2 / 0.1 if e <= 0.05 else m * (e - 0.025)
-    assert force == pytest.approx((1 - 0.8) * 0.02 * e + tension, rel=1e-9, abs=1e-12)
+    tension = 0.0 if stretch <= 1 else s * (np.exp(k * (pre * stretch - 1) / e0)
+                                            - np.exp(k * (pre - 1) / e0)) / (np.exp(k) - 1)
+    assert force == pytest.approx((1 - 0.8) * 0.02 * (stretch - 1) + tension, rel=1e-9,
+                                  abs=1e-12)
 
 
 @pytest.mark.parametrize("formulation", ["fbar", "standard"])
 def test_passive_fibre_tension_element_tangent_matches_central_differences(formulation):
-    # Stretches across the toe (e in ~[-0.05, 0.15] over the Gauss points) and activation.
+    # The element stretched ~8 % along its fibre (all of it in fibre tension), prestretch 1.2,
+    # with activation and a
+    # fibre fraction.
     rng = np.random.default_rng(7)
     Xe = distorted_hex(seed=4, amount=0.1)
-    block = Hex8Block(Xe, np.arange(8)[None], muscle(passive_modulus=0.3),
+    block = Hex8Block(Xe, np.arange(8)[None],
+                      muscle(passive_stress=0.24, prestretch=1.2, fibre_fraction=0.6),
                       fibre=[[1.0, 0.2, 0.1]], formulation=formulation)
-    u = 0.03 * rng.standard_normal((8, 3))
-    u[:, 0] += 0.08 * Xe[:, 0]
+    u = 0.01 * rng.standard_normal((8, 3))
+    u[:, 0] += 0.08 * Xe[:, 0] + 0.02
     state = block.initial_state()
     ev = block.evaluate(u, state, 0.01, 0.5)
     K_fd = fd_tangent(block, u, state, 0.01, 0.5)
@@ -198,6 +204,7 @@ def test_mesh_fractions_are_reordered_by_type_name_and_checked():
     ({"phi": 1.5}, "phi (1): must be <= 1.0"),
     ({"E_E": 0.0}, "E_E (MPa): must be > 0"),
     ({"prestretch": -1.0}, "prestretch (1): must be > 0"),
+    ({"fibre_fraction": 1.5}, "fibre_fraction (1): must be <= 1"),
     ({"fibre_types": [{"name": "a", "library": "type_I", "fraction": 0.5}]}, "sum to 1"),
     ({"fibre_types": [{"name": "a", "library": "nope", "fraction": 1.0}]}, "library"),
     ({"fibre_types": [{"name": "a", "library": "type_I", "fraction": 1.0, "sigma0": -1}]},
