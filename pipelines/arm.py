@@ -65,9 +65,10 @@ import numpy as np
 
 from meshing.tendons import add_trusses, tendon_trusses
 from myomesh.atomic import write_json, write_text
-from myomesh.errors import InputError
+from myomesh.errors import ConfigError, InputError
 from myomesh.mesh import Mesh
 from pipelines.architecture import Architecture, fusiform_architecture, principal_axis
+from solver.materials.fibre_library import library_fibre
 
 UPPER_ARM = "humerus"
 FOREARM_BONES = ("radius", "ulna")
@@ -367,14 +368,33 @@ HILL_DEFAULTS = {"phi": 0.9, "E_E": 0.05,
 #   scaled by the maximal isometric stress phi sigma0 (0.9 x 0.30 MPa). Without it, or with a
 #   linear 0.45 MPa (Morrow et al. 2010's small-strain modulus), the fleshy ends localised on
 #   the descending limb of Gordon's curve in the eccentric return (fibre stretch up to 1.7).
-HEX_MATRIX_DEFAULTS = {"shear_modulus": 0.01, "bulk_modulus": 0.1, "passive_stress": 0.27}
+HEX_MATRIX_DEFAULTS = {"shear_modulus": 0.01, "bulk_modulus": 0.1}
 MUSCLE_HEX_FORMULATION = "standard"
+
+
+def max_isometric_stress(hill: dict) -> float:
+    """``phi sum_i fraction_i sigma0_i`` (MPa) of the Hill parameters ``hill``: each fibre
+    type's ``sigma0``, or its library type's."""
+    total = 0.0
+    for i, entry in enumerate(hill["fibre_types"]):
+        try:
+            sigma0 = entry["sigma0"] if "sigma0" in entry else \
+                library_fibre(entry["library"]).sigma0
+            total += float(entry["fraction"]) * float(sigma0)
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ConfigError(f"needs a numeric fraction and a library type or sigma0 ({exc})",
+                              where=f"model.muscle.hill.fibre_types[{i}]") from None
+    return float(hill["phi"]) * total
 
 
 def hill_parameters(overrides: dict, hex3d: bool) -> dict:
     """The Hill material parameters of the biceps: HILL_DEFAULTS (and for the 3-D hexes
-    HEX_MATRIX_DEFAULTS) with ``overrides``."""
-    return {**HILL_DEFAULTS, **(HEX_MATRIX_DEFAULTS if hex3d else {}), **overrides}
+    HEX_MATRIX_DEFAULTS, and the passive fibre tension scaled by the maximal isometric stress)
+    with ``overrides``."""
+    hill = {**HILL_DEFAULTS, **(HEX_MATRIX_DEFAULTS if hex3d else {}), **overrides}
+    if hex3d and "passive_stress" not in overrides:
+        hill["passive_stress"] = round(max_isometric_stress(hill), 6)
+    return hill
 
 
 def build_deck(mesh: Mesh, frame: ElbowFrame, cfg, element_size_mm: float,
@@ -498,6 +518,8 @@ def model_stage(ctx) -> dict:
     distal = distal_truss_set(arm, trusses, arm.node_sets["forearm"])
     info = {"frame": asdict(frame), "distal_truss_set": distal,
             "muscle_kind": cfg.model.muscle.kind,
+            "max_isometric_stress_mpa": max_isometric_stress(
+                hill_parameters(cfg.model.muscle.hill, hex3d)),
             "prestretch": cfg.model.muscle.prestretch,
             "moment_arm_imaged_mm": tendon_moment_arm(arm, distal, arm.nodes, frame,
                                                       arm.node_sets["forearm"]),

@@ -124,6 +124,7 @@ def report_stage(ctx) -> dict:
              "axis": arm["frame"]["axis"], "capture_radius": arm["capture_radius_mm"],
              "muscle_truss_length_mm": arm["muscle_truss_length_mm"],
              "architecture": arm.get("architecture"),
+             "max_isometric_stress_mpa": arm["max_isometric_stress_mpa"],
              **{k: getattr(cfg.protocol, k) for k in ("flex_to_deg", "return_to_deg",
                                                       "angular_speed_deg_s",
                                                       "activation_ramp_s", "max_activation")}}

@@ -39,6 +39,7 @@ def test_report_renders_in_headless_chromium(demo_run, tmp_path):
                   "Model torque-angle vs the experimental reference"):
         assert title in dom, title
     assert "Peak flexion torque" in dom and "N·m" in dom
+    assert "Muscles left out:" in dom and "Magnitude:" in dom     # the gap is explained
     assert not re.search(r'src="(?!data:)', dom)          # self-contained: nothing external
 
 
