@@ -362,12 +362,12 @@ HILL_DEFAULTS = {"phi": 0.9, "E_E": 0.05,
 #   full flexion on a phantom of another noise seed.
 # - bulk modulus 10x the shear modulus (nu = 0.45) in standard hexes: the fibres' own mode (a
 #   stretch along a0 with equal lateral contraction) costs the matrix nothing, so the median
-#   volume change stays ~2 %; F-bar hexes with a nearly incompressible soft matrix inverted under
+#   volume change stays ~3 %; F-bar hexes with a nearly incompressible soft matrix inverted under
 #   40 % fibre shortening, and standard hexes lock as nu -> 0.5.
 # - along the fibres the 1-D law with the truss's E_E, plus Thelen's (2003) passive tension
 #   scaled by the maximal isometric stress phi sigma0 (0.9 x 0.30 MPa). Without it, or with a
 #   linear 0.45 MPa (Morrow et al. 2010's small-strain modulus), the fleshy ends localised on
-#   the descending limb of Gordon's curve in the eccentric return (fibre stretch up to 1.7).
+#   the descending limb of Gordon's curve in the eccentric return (fibre stretch up to 1.8).
 HEX_MATRIX_DEFAULTS = {"shear_modulus": 0.01, "bulk_modulus": 0.1}
 MUSCLE_HEX_FORMULATION = "standard"
 
@@ -384,7 +384,11 @@ def max_isometric_stress(hill: dict) -> float:
         except (KeyError, TypeError, ValueError) as exc:
             raise ConfigError(f"needs a numeric fraction and a library type or sigma0 ({exc})",
                               where=f"model.muscle.hill.fibre_types[{i}]") from None
-    return float(hill["phi"]) * total
+    try:
+        return float(hill["phi"]) * total
+    except (TypeError, ValueError):
+        raise ConfigError(f"expected a number, found {hill['phi']!r}",
+                          where="model.muscle.hill.phi") from None
 
 
 def hill_parameters(overrides: dict, hex3d: bool) -> dict:
