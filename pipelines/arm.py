@@ -245,11 +245,9 @@ def fleshy_arm(mesh: Mesh, architecture: Architecture, frame: ElbowFrame, distal
             "biceps_distal_end": face[~upper] if (~upper).any() else np.unique(trusses[:, 0]),
             "biceps_insertion": np.unique(trusses[:, 1])}
     bones = [b for b in (UPPER_ARM, *FOREARM_BONES) if b in mesh.hex_sets]
-    zones = list(architecture.zones)
-    cut = submesh(replace(mesh, hex_sets={**mesh.hex_sets, MUSCLE: fleshy,
-                                          **{z: ids for z, (ids, _) in
-                                             architecture.zones.items()}}),
-                  bones + [MUSCLE] + zones, [], sets)
+    zones = {z: ids for z, (ids, _) in architecture.zones.items()}
+    cut = submesh(replace(mesh, hex_sets={**mesh.hex_sets, MUSCLE: fleshy, **zones}),
+                  bones + [MUSCLE, *zones], [], sets)
     tendon = tendon_trusses(cut, cut.hex_sets[MUSCLE], cut.node_sets["biceps_distal_end"],
                             cut.node_sets["biceps_insertion"], name=distal,
                             modulus_mpa=modulus_mpa)

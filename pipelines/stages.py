@@ -429,7 +429,8 @@ def mesh_stage(ctx: StageContext) -> dict:
     landmarks = {k: np.asarray(v) for k, v in
                  read_json(ctx.inputs["ingest"] / "landmarks.json").items()}
     where = f"{ctx.config.source or 'config'}: mesh (the arm's meshing config)"
-    bundle = mesh_from_labels(labels, Section(mesh_options(ctx.config, landmarks), where), landmarks,
+    bundle = mesh_from_labels(labels, Section(mesh_options(ctx.config, landmarks), where),
+                              landmarks,
                               progress=lambda step: ctx.console.print(f"[dim]    {step}[/]"))
     write_bundle(bundle, ctx.work)
     mesh = bundle.mesh
