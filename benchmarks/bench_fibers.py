@@ -20,7 +20,7 @@ import skfem
 from skfem.helpers import dot, grad
 from skfem.io.meshio import to_meshio
 
-from meshing.fibers import laplace_fibres, laplace_stiffness
+from myomesh.meshing.fibers import laplace_fibres, laplace_stiffness
 from myomesh.atomic import write_json
 from myomesh.mesh import Mesh
 

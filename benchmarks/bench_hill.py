@@ -31,9 +31,9 @@ import scipy  # noqa: E402
 from scipy.optimize import brentq  # noqa: E402
 
 from myomesh.atomic import write_json  # noqa: E402
-from solver.materials.hill import (ECCENTRIC_KNEE, ECCENTRIC_MAX, HillMuscle,  # noqa: E402
+from myomesh.solver.materials.hill import (ECCENTRIC_KNEE, ECCENTRIC_MAX, HillMuscle,  # noqa: E402
                                    hill_update)
-from solver.materials.fibre_library import FIBRE_LIBRARY  # noqa: E402
+from myomesh.solver.materials.fibre_library import FIBRE_LIBRARY  # noqa: E402
 
 N_POINTS = 1_000_000
 N_SCIPY = 2_000

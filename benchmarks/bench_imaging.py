@@ -46,8 +46,8 @@ def worker(task: str, folder: Path) -> dict:
     import numpy as np
     import SimpleITK as sitk
 
-    from imaging.io import read_volume
-    from imaging.segment import segment
+    from myomesh.imaging.io import read_volume
+    from myomesh.imaging.segment import segment
     start = time.perf_counter()
     out = {}
     if task == "simpleitk_read":
@@ -71,7 +71,7 @@ def dice_scores(folder: Path, ids: dict) -> dict:
     """Dice of the segmented bones and biceps against the phantom ground truth."""
     import numpy as np
 
-    from imaging.phantom import LABELS
+    from myomesh.imaging.phantom import LABELS
     seg, truth = np.load(folder / "segmented.npy"), np.load(folder / "truth.npy")
     out = {}
     for name in ("humerus", "radius", "ulna", "biceps"):
@@ -92,8 +92,8 @@ def _peak_mb() -> float:
 def generate(folder: Path, spacing_xy: float, spacing_z: float, matrix: int) -> dict:
     import numpy as np
 
-    from imaging.dicom import write_dicom_series
-    from imaging.phantom import make_arm_phantom
+    from myomesh.imaging.dicom import write_dicom_series
+    from myomesh.imaging.phantom import make_arm_phantom
     start = time.perf_counter()
     ph = make_arm_phantom(spacing_mm=(spacing_xy, spacing_xy, spacing_z), matrix=matrix)
     made = time.perf_counter() - start

@@ -49,7 +49,7 @@ SIZES_MM = (1.0, 2.0)
 
 def build_label_map(path: Path) -> dict:
     """Write the benchmark label map (uint8 (512, 512, 400)) to ``path`` (.npy)."""
-    from imaging.phantom import make_arm_phantom
+    from myomesh.imaging.phantom import make_arm_phantom
 
     phantom = make_arm_phantom(spacing_mm=1.0)
     coarse = phantom.labels.array  # (ni, nj, nk) at 1 mm
@@ -67,12 +67,12 @@ def build_label_map(path: Path) -> dict:
 
 
 def _case(kind: str, h: float, path: str, before: str | None, queue) -> None:
-    from imaging.phantom import LABELS
-    from imaging.volume import Geometry, LabelMap
+    from myomesh.imaging.phantom import LABELS
+    from myomesh.imaging.volume import Geometry, LabelMap
 
     import pyvista as pv  # imports stay outside the timed region
 
-    from meshing.hexmesh import hexmesh_from_labels
+    from myomesh.meshing.hexmesh import hexmesh_from_labels
 
     array = np.load(path)
     labels = LabelMap(array, Geometry((SPACING,) * 3), LABELS)
@@ -132,7 +132,7 @@ def _quality(mesh, before: str | None) -> dict:
     import vtk
     from vtk.util.numpy_support import vtk_to_numpy
 
-    from meshing.quality import build_quality_report, hex_quality, min_scaled_jacobian
+    from myomesh.meshing.quality import build_quality_report, hex_quality, min_scaled_jacobian
 
     grid = pv.UnstructuredGrid({pv.CellType.HEXAHEDRON: mesh.hexes}, mesh.nodes)
     hex_quality(mesh.nodes, mesh.hexes[:8])  # loads the cached numba kernels (not timed)
@@ -176,8 +176,8 @@ def _fibres(mesh) -> dict:
     400-slice crop leaves it only one contact region (its humeral origin lies above the
     crop), the principal-axis fallback."""
     try:
-        from meshing.attachments import choose_ends, contact_patches
-        from meshing.fibers import laplace_fibres, principal_axis_fibres
+        from myomesh.meshing.attachments import choose_ends, contact_patches
+        from myomesh.meshing.fibers import laplace_fibres, principal_axis_fibres
     except ImportError as exc:
         return {"fibres": f"not available ({exc})"}
     from myomesh.errors import MeshingError

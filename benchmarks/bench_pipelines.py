@@ -30,10 +30,10 @@ from pathlib import Path
 import yaml
 
 from myomesh.atomic import write_json
-from pipelines.cache import digest_tree
-from pipelines.commands.workflow import SNAKEFILE
-from pipelines.config import load_config
-from pipelines.stages import PHANTOM, run_pipeline
+from myomesh.pipelines.cache import digest_tree
+from myomesh.pipelines.commands.workflow import SNAKEFILE
+from myomesh.pipelines.config import load_config
+from myomesh.pipelines.stages import PHANTOM, run_pipeline
 
 ROOT = Path(__file__).resolve().parent
 WORK = Path(tempfile.gettempdir()) / "myomesh_bench_pipelines"

@@ -75,10 +75,10 @@ def peak_rss_gb() -> float:
 def run_case(name: str, assembly_only: bool = False) -> dict:
     """One size in this process: assembly (F-bar, standard), peer, Newton iterations."""
     from myomesh.errors import ConfigError
-    from solver import linalg
-    from solver.assembly import Assembler
-    from solver.elements.hex8 import Hex8Block
-    from solver.materials.base import make_material
+    from myomesh.solver import linalg
+    from myomesh.solver.assembly import Assembler
+    from myomesh.solver.elements.hex8 import Hex8Block
+    from myomesh.solver.materials.base import make_material
 
     err = lambda m: ConfigError(m)  # noqa: E731
     neo = make_material("neo_hookean", {"E": 1.0, "nu": 0.3}, err)
@@ -128,10 +128,10 @@ def run_case(name: str, assembly_only: bool = False) -> dict:
 def run_newton_iterations(X, cells, material, u) -> dict:
     """Two Newton iterations of the clamped F-bar block: the first at u = 0 (assembly + AMG
     setup + CG), the second at the deformed ``u`` reusing the first hierarchy (assembly + CG)."""
-    from solver import linalg
-    from solver.amg import ReusableAMG
-    from solver.assembly import Assembler
-    from solver.elements.hex8 import Hex8Block
+    from myomesh.solver import linalg
+    from myomesh.solver.amg import ReusableAMG
+    from myomesh.solver.assembly import Assembler
+    from myomesh.solver.elements.hex8 import Hex8Block
 
     asm = Assembler(len(X), [Hex8Block(X, cells, material, formulation="fbar")])
     out = {}
@@ -167,9 +167,9 @@ def run_peer(X: np.ndarray, cells: np.ndarray, check: bool) -> dict:
            "elements_per_s_cpu": len(cells) / c, "quadrature_points": int(basis.X.shape[1])}
     if check:
         from myomesh.errors import ConfigError
-        from solver.assembly import Assembler
-        from solver.elements.hex8 import Hex8Block
-        from solver.materials.base import make_material
+        from myomesh.solver.assembly import Assembler
+        from myomesh.solver.elements.hex8 import Hex8Block
+        from myomesh.solver.materials.base import make_material
         svk = make_material("st_venant_kirchhoff", {"E": 1.0, "nu": 0.3}, ConfigError)
         K, _, _, _ = Assembler(len(X), [Hex8Block(X, cells, svk, formulation="standard")]) \
             .assemble(np.zeros_like(X), [{}], 1.0, [0.0])
@@ -182,10 +182,10 @@ def run_peer(X: np.ndarray, cells: np.ndarray, check: bool) -> dict:
 def run_crossover() -> list[dict]:
     """SuperLU vs AMG-CG on clamped blocks of growing size (standard hex8, linear)."""
     from myomesh.errors import ConfigError
-    from solver import linalg
-    from solver.assembly import Assembler
-    from solver.elements.hex8 import Hex8Block
-    from solver.materials.base import make_material
+    from myomesh.solver import linalg
+    from myomesh.solver.assembly import Assembler
+    from myomesh.solver.elements.hex8 import Hex8Block
+    from myomesh.solver.materials.base import make_material
 
     svk = make_material("st_venant_kirchhoff", {"E": 1.0, "nu": 0.3}, ConfigError)
     rows = []

@@ -42,7 +42,7 @@ import SimpleITK as sitk
 from pydicom.dataset import Dataset, FileMetaDataset
 from pydicom.uid import ExplicitVRLittleEndian, generate_uid
 
-from imaging.volume import Geometry, Provenance, Volume
+from myomesh.imaging.volume import Geometry, Provenance, Volume
 from myomesh.atomic import atomic_dir
 from myomesh.errors import ImagingError
 
@@ -370,7 +370,7 @@ def _decode_series(files: list[str], where) -> np.ndarray:
 
 def _assemble(array, slices, along, direction, modality, prov, resample_spacing, where):
     """Volume from sorted slices; non-uniform stacks are resampled only on request."""
-    from imaging.regrid import resample_isotropic, resample_slices_uniform
+    from myomesh.imaging.regrid import resample_isotropic, resample_slices_uniform
 
     problem = spacing_problem(along)
     ps = slices[0].pixel_spacing

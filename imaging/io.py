@@ -21,12 +21,12 @@ from pathlib import Path
 import numpy as np
 import SimpleITK as sitk
 
-from imaging.dicom import read_dicom, write_dicom_series
-from imaging.imagefile import (READ_SUFFIXES, check_write_suffix, image_suffix,
+from myomesh.imaging.dicom import read_dicom, write_dicom_series
+from myomesh.imaging.imagefile import (READ_SUFFIXES, check_write_suffix, image_suffix,
                                read_image_file, write_image)
-from imaging.labels import read_label_table, read_labelmap, write_labelmap
-from imaging.regrid import from_sitk, resample_isotropic, to_sitk
-from imaging.volume import Provenance, Volume
+from myomesh.imaging.labels import read_label_table, read_labelmap, write_labelmap
+from myomesh.imaging.regrid import from_sitk, resample_isotropic, to_sitk
+from myomesh.imaging.volume import Provenance, Volume
 from myomesh.errors import ImagingError
 
 __all__ = ["read_volume", "write_volume", "read_labelmap", "write_labelmap",

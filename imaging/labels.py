@@ -29,9 +29,9 @@ import numpy as np
 import SimpleITK as sitk
 import yaml
 
-from imaging.imagefile import check_write_suffix, image_suffix, read_image_file, write_image
-from imaging.regrid import from_sitk, to_sitk
-from imaging.volume import ROLES, Geometry, LabelEntry, LabelMap, LabelTable, Provenance
+from myomesh.imaging.imagefile import check_write_suffix, image_suffix, read_image_file, write_image
+from myomesh.imaging.regrid import from_sitk, to_sitk
+from myomesh.imaging.volume import ROLES, Geometry, LabelEntry, LabelMap, LabelTable, Provenance
 from myomesh.atomic import write_text
 from myomesh.configio import Section
 from myomesh.errors import ConfigError, ImagingError

@@ -44,8 +44,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 
-from imaging.shapes import Solid, Tube
-from imaging.volume import Geometry, LabelEntry, LabelMap, LabelTable, Provenance, Volume
+from myomesh.imaging.shapes import Solid, Tube
+from myomesh.imaging.volume import Geometry, LabelEntry, LabelMap, LabelTable, Provenance, Volume
 from myomesh.errors import InputError
 
 LABELS = LabelTable((

@@ -10,7 +10,7 @@ import numpy as np
 import SimpleITK as sitk
 from scipy.interpolate import interp1d
 
-from imaging.volume import Geometry, LabelMap, Volume
+from myomesh.imaging.volume import Geometry, LabelMap, Volume
 from myomesh.errors import ImagingError
 
 

@@ -48,8 +48,8 @@ from scipy.cluster.vq import kmeans2
 from skimage.filters import threshold_otsu
 from skimage.segmentation import watershed
 
-from imaging.regrid import crop_to_roi, resample_isotropic, roi_block
-from imaging.volume import LabelEntry, LabelMap, LabelTable, Provenance, Volume
+from myomesh.imaging.regrid import crop_to_roi, resample_isotropic, roi_block
+from myomesh.imaging.volume import LabelEntry, LabelMap, LabelTable, Provenance, Volume
 from myomesh.configio import Section
 
 METHODS = ("window", "otsu", "kmeans")

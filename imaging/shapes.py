@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from imaging.volume import Geometry
+from myomesh.imaging.volume import Geometry
 
 
 @dataclass(frozen=True)

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
-from meshing.hexfaces import boundary_faces, face_edges, node_components
+from myomesh.meshing.hexfaces import boundary_faces, face_edges, node_components
 from myomesh.errors import MeshingError
 from myomesh.mesh import Mesh
 

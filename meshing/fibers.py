@@ -35,8 +35,8 @@ import pyamg
 import scipy.sparse as sp
 from scipy.spatial import cKDTree
 
-from meshing.hexbasis import centroid_gradients, gauss_gradients
-from meshing.hexfaces import face_neighbour_pairs, hex_centroids, hex_volumes, node_components
+from myomesh.meshing.hexbasis import centroid_gradients, gauss_gradients
+from myomesh.meshing.hexfaces import face_neighbour_pairs, hex_centroids, hex_volumes, node_components
 from myomesh.errors import MeshingError
 from myomesh.mesh import Mesh
 

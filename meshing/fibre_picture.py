@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from meshing.hexfaces import hex_centroids
+from myomesh.meshing.hexfaces import hex_centroids
 from myomesh.atomic import atomic_path
 from myomesh.mesh import Mesh
 

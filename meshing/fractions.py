@@ -30,8 +30,8 @@ import numpy as np
 from scipy.ndimage import map_coordinates
 from scipy.spatial import cKDTree
 
-from imaging.volume import Volume
-from meshing.hexfaces import boundary_faces, hex_centroids
+from myomesh.imaging.volume import Volume
+from myomesh.meshing.hexfaces import boundary_faces, hex_centroids
 from myomesh.errors import ConfigError, MeshingError
 from myomesh.mesh import Mesh
 

@@ -72,9 +72,9 @@ import numpy as np
 import scipy.ndimage as ndi
 import scipy.sparse as sp
 
-from imaging.volume import LabelEntry, LabelMap
-from meshing.hexfaces import face_edges
-from meshing.surface import TAUBIN_LAMBDA, TAUBIN_MU, umbrella_operator
+from myomesh.imaging.volume import LabelEntry, LabelMap
+from myomesh.meshing.hexfaces import face_edges
+from myomesh.meshing.surface import TAUBIN_LAMBDA, TAUBIN_MU, umbrella_operator
 from myomesh.errors import ConfigError, MeshingError
 from myomesh.mesh import Mesh
 
@@ -537,7 +537,7 @@ def _near(candidates_ijk: np.ndarray, dilated) -> np.ndarray:
 def smooth_boundary(mesh: Mesh, faces: np.ndarray, iterations: int) -> None:
     """Taubin-smooth, in place, the nodes of boundary quads ``faces`` (nf, 4) along the quad
     edges, keeping every hex's minimum scaled Jacobian >= ``MIN_SCALED_JACOBIAN``."""
-    from meshing.quality import min_scaled_jacobian
+    from myomesh.meshing.quality import min_scaled_jacobian
 
     if not len(faces):
         return

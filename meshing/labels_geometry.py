@@ -14,7 +14,7 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from imaging.volume import Geometry, LabelEntry, LabelMap, LabelTable
+from myomesh.imaging.volume import Geometry, LabelEntry, LabelMap, LabelTable
 
 Indicator = Callable[[np.ndarray], np.ndarray]
 

@@ -26,14 +26,14 @@ from typing import Any
 
 import numpy as np
 
-from imaging.volume import LabelMap
-from meshing import fractions as fr
-from meshing.attachments import Patch, boundary_nodes, choose_ends, contact_patches, \
+from myomesh.imaging.volume import LabelMap
+from myomesh.meshing import fractions as fr
+from myomesh.meshing.attachments import Patch, boundary_nodes, choose_ends, contact_patches, \
     farthest_patch, median_edge_mm, nodes_near_point
-from meshing.fibers import fibre_field_checks, laplace_fibres, principal_axis_fibres
-from meshing.hexmesh import INTERFACE_MODES, PARTIAL_VOLUME_RULES, hexmesh_from_labels
-from meshing.quality import hex_quality
-from meshing.tendons import add_trusses, attachment_candidates, line_of_action_trusses, \
+from myomesh.meshing.fibers import fibre_field_checks, laplace_fibres, principal_axis_fibres
+from myomesh.meshing.hexmesh import INTERFACE_MODES, PARTIAL_VOLUME_RULES, hexmesh_from_labels
+from myomesh.meshing.quality import hex_quality
+from myomesh.meshing.tendons import add_trusses, attachment_candidates, line_of_action_trusses, \
     tendon_trusses
 from myomesh.configio import Section
 from myomesh.errors import ConfigError, MeshingError
@@ -78,7 +78,7 @@ def mesh_from_labels(labels: LabelMap, config: Section | dict,
     ``landmarks`` maps names to world points (3,) mm for ``landmark:`` selectors;
     ``progress(stage_name)`` is called before each stage when given.
     """
-    from meshing.export import EXPORTS   # the export package imports this module's types
+    from myomesh.meshing.export import EXPORTS   # the export package imports this module's types
 
     root = config if isinstance(config, Section) else Section(config, None)
     step = progress or (lambda stage: None)
@@ -173,7 +173,7 @@ def mesh_from_labels(labels: LabelMap, config: Section | dict,
     surfaces = {}
     if surfaces_on:
         step("surfaces")
-        from meshing.surface import surfaces_from_labels
+        from myomesh.meshing.surface import surfaces_from_labels
         surfaces = surfaces_from_labels(labels, names, **surface_opts)
     root.done()
     return MeshBundle(mesh, quality, roles, report, surfaces, surface_format, exports, picture)
@@ -383,7 +383,7 @@ def _muscle_fractions(mesh, ids, muscle: _Muscle, types, origin, insertion):
 def _read_fraction_image(path: Path, error):
     """A fraction image (:func:`imaging.io.read_volume`); ``error`` is ``message ->
     ConfigError`` at the config key, used for a missing file."""
-    from imaging.io import read_volume
+    from myomesh.imaging.io import read_volume
     if not path.is_file():
         raise error(f"fraction image {path} not found")
     return read_volume(path)
@@ -485,9 +485,9 @@ def write_bundle(bundle: MeshBundle, out_dir: str | os.PathLike, progress=None) 
     """Write the bundle into ``out_dir``: exports, ``quality.json``, surfaces, the fibre
     picture and, last, ``mesh_report.json`` (its presence marks a complete folder). Every
     file is written atomically and stays inside ``out_dir``."""
-    from meshing.export import EXPORTS, ExportContext
-    from meshing.fibre_picture import render_fibres
-    from meshing.surface import write_surface
+    from myomesh.meshing.export import EXPORTS, ExportContext
+    from myomesh.meshing.fibre_picture import render_fibres
+    from myomesh.meshing.surface import write_surface
     from myomesh.atomic import inside, write_json
 
     step = progress or (lambda stage: None)
@@ -516,7 +516,7 @@ def write_bundle(bundle: MeshBundle, out_dir: str | os.PathLike, progress=None) 
 
 def quality_summary(bundle: MeshBundle) -> dict:
     """Per-metric min/mean/max over the hexes, with Verdict's acceptable range."""
-    from meshing.quality import ACCEPTABLE
+    from myomesh.meshing.quality import ACCEPTABLE
     out = {}
     for name, values in bundle.quality.items():
         lo, hi = ACCEPTABLE.get(name, (-np.inf, np.inf))

@@ -54,7 +54,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numba import njit, prange
 
-from meshing.hexbasis import GAUSS, XI, reference_gradients
+from myomesh.meshing.hexbasis import GAUSS, XI, reference_gradients
 
 DBL_MAX = 1.0e30  # VERDICT_DBL_MAX
 DBL_MIN = 1.0e-30  # VERDICT_DBL_MIN
@@ -557,7 +557,7 @@ def build_quality_report(mesh, labels=None, surfaces=None, *,
 
     deviation = {}
     if surfaces and mesh.n_hexes:
-        from meshing.hexfaces import boundary_faces
+        from myomesh.meshing.hexfaces import boundary_faces
 
         edge = float(np.median(np.sqrt(np.sum((mesh.nodes[mesh.hexes[:, 1]]
                                                - mesh.nodes[mesh.hexes[:, 0]]) ** 2, axis=1))))

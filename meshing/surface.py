@@ -44,7 +44,7 @@ import scipy.sparse as sp
 import trimesh
 from scipy.sparse.csgraph import connected_components
 
-from imaging.volume import LabelEntry, LabelMap
+from myomesh.imaging.volume import LabelEntry, LabelMap
 from myomesh.atomic import atomic_path
 from myomesh.errors import ConfigError, InputError, MeshingError
 

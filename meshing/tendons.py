@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
-from meshing.hexfaces import boundary_faces, hex_volumes, quad_areas
+from myomesh.meshing.hexfaces import boundary_faces, hex_volumes, quad_areas
 from myomesh.errors import MeshingError
 from myomesh.mesh import Mesh
 

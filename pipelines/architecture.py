@@ -47,7 +47,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from meshing.hexfaces import hex_centroids, hex_volumes
+from myomesh.meshing.hexfaces import hex_centroids, hex_volumes
 from myomesh.mesh import Mesh
 
 ZONE_STEP = 0.05   # resolution of the fibre fraction r (+-0.025): the sections' capacities agree

@@ -63,12 +63,12 @@ from pathlib import Path
 
 import numpy as np
 
-from meshing.tendons import add_trusses, tendon_trusses
+from myomesh.meshing.tendons import add_trusses, tendon_trusses
 from myomesh.atomic import write_json, write_text
 from myomesh.errors import ConfigError, InputError
 from myomesh.mesh import Mesh
-from pipelines.architecture import Architecture, fusiform_architecture, principal_axis
-from solver.materials.fibre_library import library_fibre
+from myomesh.pipelines.architecture import Architecture, fusiform_architecture, principal_axis
+from myomesh.solver.materials.fibre_library import library_fibre
 
 UPPER_ARM = "humerus"
 FOREARM_BONES = ("radius", "ulna")
@@ -481,7 +481,7 @@ def model_stage(ctx) -> dict:
     import yaml
 
     from myomesh.meshfile import read_mesh, write_mesh
-    from pipelines.stages import read_json
+    from myomesh.pipelines.stages import read_json
     cfg = ctx.config
     mesh_file = ctx.inputs["mesh"] / "mesh.vtu"
     where = str(mesh_file)
@@ -539,7 +539,7 @@ def model_stage(ctx) -> dict:
 
 def muscle_volume_mm3(mesh: Mesh, where: str) -> float:
     """Volume (mm^3) of the biceps hexes."""
-    from meshing.hexfaces import hex_volumes
+    from myomesh.meshing.hexfaces import hex_volumes
     hex_set_nodes(mesh, (MUSCLE,), where)
     return float(hex_volumes(mesh.nodes, mesh.hexes[mesh.hex_sets[MUSCLE]]).sum())
 
@@ -612,7 +612,7 @@ TORQUE_COLUMNS = ("time_s", "angle_deg", "torque_reaction_nm", "torque_tendon_nm
 
 def torque_table(result, model, arm_info: dict, curves: dict, solver_dir: Path) -> np.ndarray:
     """Rows (k, len(TORQUE_COLUMNS)) over the return step's increments; torques in N·m."""
-    from solver.loadcurves import LoadCurve
+    from myomesh.solver.loadcurves import LoadCurve
     frame = ElbowFrame(**{k: (tuple(map(tuple, v)) if k == "axis_points" else
                               tuple(v) if isinstance(v, list) else v)
                           for k, v in arm_info["frame"].items()})
@@ -646,10 +646,10 @@ def solve_stage(ctx) -> dict:
     """Solve the arm deck; write the torque-angle table and plots over the return."""
     import yaml
 
-    from pipelines import render
-    from solver.deck import load_deck
-    from solver.solve import solve
-    from pipelines.stages import read_json
+    from myomesh.pipelines import render
+    from myomesh.solver.deck import load_deck
+    from myomesh.solver.solve import solve
+    from myomesh.pipelines.stages import read_json
     model_dir = ctx.inputs["model"]
     model = load_deck(model_dir / "deck.yaml")
     arm_info = read_json(model_dir / "arm.json")
@@ -688,7 +688,7 @@ def solve_stage(ctx) -> dict:
 
 def torque_pictures(cols: dict) -> list:
     """Torque-angle (three ways), muscle force and moment arm against angle."""
-    from pipelines import render
+    from myomesh.pipelines import render
     a = cols["angle_deg"]
     return [
         render.curve(a, {"reaction moment about the axis": (cols["torque_reaction_nm"], "-o"),

@@ -21,7 +21,7 @@ import sys
 
 import myomesh
 from myomesh.errors import MyomeshError
-from pipelines import commands
+from myomesh.pipelines import commands
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -25,7 +25,7 @@ import numpy as np
 
 from myomesh.configio import Section
 from myomesh.errors import InputError
-from pipelines.stages import REFERENCE_DIR
+from myomesh.pipelines.stages import REFERENCE_DIR
 
 REFERENCE_FILE = REFERENCE_DIR / "elbow_flexion_reference.yaml"
 REQUIRED_COLUMNS = ("angle_deg", "torque_nm")
@@ -150,7 +150,7 @@ def comparison_figure(model_angle, model_torque, ref: dict):
     all curves divided by their own peak (the shape). Returns a :class:`render.Picture`."""
     import matplotlib.pyplot as plt
 
-    from pipelines.render import Picture, png_bytes
+    from myomesh.pipelines.render import Picture, png_bytes
     order = np.argsort(model_angle)
     m_angle = np.asarray(model_angle, float)[order]                      # (m,) deg
     m_torque = np.asarray(model_torque, float)[order]                    # (m,) N m

@@ -18,8 +18,8 @@ import jinja2
 import numpy as np
 
 from myomesh.atomic import write_json, write_text
-from pipelines import render
-from pipelines.reference import comparison_figure, curve_errors, load_reference, read_csv_columns
+from myomesh.pipelines import render
+from myomesh.pipelines.reference import comparison_figure, curve_errors, load_reference, read_csv_columns
 
 TEMPLATES = Path(__file__).parent / "templates"
 AGREEMENT_TOL = 0.02                            # torque definitions agree within 2 %
@@ -91,7 +91,7 @@ def validation(torque: dict, cols: dict) -> tuple[dict, list[str]]:
 
 def report_stage(ctx) -> dict:
     """Assemble report.html and report.json from the upstream stage folders."""
-    from pipelines.stages import read_json, versions
+    from myomesh.pipelines.stages import read_json, versions
     inp = {k: ctx.inputs[k] for k in ("ingest", "segment", "mesh", "qa", "model", "solve")}
     ingest = read_json(inp["ingest"] / "ingest.json")
     seg = read_json(inp["segment"] / "segmentation.json")

@@ -42,8 +42,8 @@ from rich.console import Console
 import myomesh
 from myomesh.atomic import inside, write_json
 from myomesh.errors import InputError
-from pipelines.cache import StageStore, code_digest, digest_json, digest_tree, exclusive
-from pipelines.config import STAGES, StudyConfig, stage_parameters
+from myomesh.pipelines.cache import StageStore, code_digest, digest_json, digest_tree, exclusive
+from myomesh.pipelines.config import STAGES, StudyConfig, stage_parameters
 
 PHANTOM = "phantom"
 REFERENCE_DIR = Path(__file__).resolve().parents[1] / "data" / "reference"   # experimental data
@@ -101,9 +101,9 @@ def _stage(name: str) -> Callable[[StageContext], dict]:
     """The stage function, imported on first use (keeps ``myomesh --help`` fast)."""
     def call(ctx: StageContext) -> dict:
         if name in ("model", "solve"):
-            from pipelines import arm as module
+            from myomesh.pipelines import arm as module
         elif name == "report":
-            from pipelines import report as module
+            from myomesh.pipelines import report as module
         else:
             module = sys.modules[__name__]
         return getattr(module, f"{name}_stage")(ctx)
@@ -111,17 +111,17 @@ def _stage(name: str) -> Callable[[StageContext], dict]:
     return call
 
 
-_CORE = ("myomesh", "pipelines.config", "pipelines.stages")
+_CORE = ("myomesh", "myomesh.pipelines.config", "myomesh.pipelines.stages")
 SPECS: tuple[StageSpec, ...] = (
-    StageSpec("ingest", _stage("ingest"), (), _CORE + ("imaging",)),
-    StageSpec("segment", _stage("segment"), ("ingest",), _CORE + ("imaging",)),
-    StageSpec("mesh", _stage("mesh"), ("segment", "ingest"), _CORE + ("meshing", "imaging")),
+    StageSpec("ingest", _stage("ingest"), (), _CORE + ("myomesh.imaging",)),
+    StageSpec("segment", _stage("segment"), ("ingest",), _CORE + ("myomesh.imaging",)),
+    StageSpec("mesh", _stage("mesh"), ("segment", "ingest"), _CORE + ("myomesh.meshing", "myomesh.imaging")),
     StageSpec("qa", _stage("qa"), ("mesh", "segment", "ingest"),
-              _CORE + ("meshing.quality", "pipelines.render")),
-    StageSpec("model", _stage("model"), ("mesh", "ingest"), _CORE + ("pipelines.arm", "solver")),
-    StageSpec("solve", _stage("solve"), ("model",), _CORE + ("pipelines.arm", "solver")),
+              _CORE + ("myomesh.meshing.quality", "myomesh.pipelines.render")),
+    StageSpec("model", _stage("model"), ("mesh", "ingest"), _CORE + ("myomesh.pipelines.arm", "myomesh.solver")),
+    StageSpec("solve", _stage("solve"), ("model",), _CORE + ("myomesh.pipelines.arm", "myomesh.solver")),
     StageSpec("report", _stage("report"), ("ingest", "segment", "mesh", "qa", "model", "solve"),
-              _CORE + ("pipelines.report", "pipelines.render", "pipelines.templates"),
+              _CORE + ("myomesh.pipelines.report", "myomesh.pipelines.render", "myomesh.pipelines.templates"),
               (REFERENCE_DIR,)),
 )
 assert tuple(s.name for s in SPECS) == STAGES
@@ -304,10 +304,10 @@ def volume_summary(volume) -> dict:
 
 def ingest_stage(ctx: StageContext) -> dict:
     """Read INPUT (or build the phantom) into ``volume.nii.gz`` + landmarks (+ ground truth)."""
-    from imaging.io import read_volume, write_labelmap, write_volume
+    from myomesh.imaging.io import read_volume, write_labelmap, write_volume
     cfg = ctx.config.input
     if ctx.source == PHANTOM:
-        from imaging.phantom import make_arm_phantom
+        from myomesh.imaging.phantom import make_arm_phantom
         ph = make_arm_phantom(elbow_angle_deg=cfg.phantom.elbow_angle_deg,
                               spacing_mm=cfg.phantom.spacing_mm, seed=cfg.phantom.seed)
         volume, landmarks = ph.volume, {k: [float(v) for v in xyz]
@@ -338,8 +338,8 @@ def dice(a: np.ndarray, b: np.ndarray) -> float:
 def segment_stage(ctx: StageContext) -> dict:
     """Run the segmenter; score it against the ground truth when there is one; choose the map
     the mesh stage meshes (``segment.use``)."""
-    from imaging.io import read_labelmap, read_volume, write_labelmap
-    from imaging.segment import segment
+    from myomesh.imaging.io import read_labelmap, read_volume, write_labelmap
+    from myomesh.imaging.segment import segment
     cfg = ctx.config.segment
     ingest = ctx.inputs["ingest"]
     volume = read_volume(ingest / "volume.nii.gz")
@@ -422,8 +422,8 @@ def merge(base: dict, override: dict) -> dict:
 
 def mesh_stage(ctx: StageContext) -> dict:
     """Surfaces, hexes, fibres, fractions, tendons and quality: meshing.pipeline."""
-    from imaging.io import read_labelmap
-    from meshing.pipeline import mesh_from_labels, write_bundle
+    from myomesh.imaging.io import read_labelmap
+    from myomesh.meshing.pipeline import mesh_from_labels, write_bundle
     from myomesh.configio import Section
     labels = read_labelmap(ctx.inputs["segment"] / "labels.nii.gz")
     landmarks = {k: np.asarray(v) for k, v in
@@ -456,11 +456,11 @@ def read_surfaces(folder: Path) -> dict[str, tuple[np.ndarray, np.ndarray]]:
 def qa_stage(ctx: StageContext) -> dict:
     """Quality histograms with acceptable ranges, volumes segmentation vs mesh, slice
     overlays, 3-D renders; ``qa.json`` lists every verdict and warning."""
-    from imaging.io import read_labelmap, read_volume
-    from meshing.hexfaces import hex_volumes
-    from meshing.quality import ACCEPTABLE, hex_quality
+    from myomesh.imaging.io import read_labelmap, read_volume
+    from myomesh.meshing.hexfaces import hex_volumes
+    from myomesh.meshing.quality import ACCEPTABLE, hex_quality
     from myomesh.meshfile import read_mesh
-    from pipelines import render
+    from myomesh.pipelines import render
     seg_dir, mesh_dir = ctx.inputs["segment"], ctx.inputs["mesh"]
     mesh = read_mesh(mesh_dir / "mesh.vtu")
     labels = read_labelmap(seg_dir / "labels.nii.gz")

@@ -21,7 +21,7 @@ from myomesh.configio import Section
 from myomesh.errors import ConfigError, InputError, SolverError
 from myomesh.mesh import Mesh
 from myomesh.meshfile import read_mesh
-from solver.model import Model, SolverOptions
+from myomesh.solver.model import Model, SolverOptions
 
 VERSION = 1
 BC_TYPES = ("fixed", "displacement", "rotation")

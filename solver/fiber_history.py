@@ -28,8 +28,8 @@ import numpy as np
 from myomesh.atomic import atomic_path
 from myomesh.configio import Section
 from myomesh.errors import ConfigError
-from solver.materials.fibre_library import FIBRE_LIBRARY
-from solver.materials.hill import (DEFAULT_GORDON, FibreType, GordonCurve, HillMuscle,
+from myomesh.solver.materials.fibre_library import FIBRE_LIBRARY
+from myomesh.solver.materials.hill import (DEFAULT_GORDON, FibreType, GordonCurve, HillMuscle,
                                    hill_update, total_fibre_stress)
 
 _PARAMETERS = ("sigma0", "lambda_dot_m0", "c", "alpha", "beta")

@@ -96,7 +96,7 @@ def solve_amg(K: sp.spmatrix, rhs: np.ndarray, B: np.ndarray | None, *, rtol: fl
     ``amg`` is a :class:`solver.amg.ReusableAMG` whose hierarchy is reused when the pattern
     is unchanged (the Newton iterations of one step); without it a fresh one is built.
     """
-    from solver.amg import ReusableAMG
+    from myomesh.solver.amg import ReusableAMG
 
     amg = ReusableAMG(B) if amg is None else amg
     return amg.solve(K, rhs, rtol=rtol, maxiter=maxiter)

@@ -40,7 +40,7 @@ import numpy as np
 
 from myomesh.errors import SolverError
 from myomesh.mesh import Mesh
-from solver.loadcurves import LoadCurve
+from myomesh.solver.loadcurves import LoadCurve
 
 DOF_NAMES = "xyz"
 FORMULATIONS = ("fbar", "standard")
@@ -207,7 +207,7 @@ class Model:
 
     def add_material(self, name: str, type: str, params: dict) -> None:
         """``type`` is a registered material name (solver.materials.base.material_names())."""
-        from solver.materials.base import make_material, material_names
+        from myomesh.solver.materials.base import make_material, material_names
         if type not in material_names():
             raise SolverError(f"unknown material type {type!r} (known: "
                               f"{', '.join(sorted(material_names()))})", where="type")
@@ -434,8 +434,8 @@ class Model:
             raise SolverError("the model has no element blocks", where="blocks")
         if not self.steps:
             raise SolverError("the model has no steps", where="steps")
-        from solver.constraints import merge_groups
-        from solver.system import step_constraints
+        from myomesh.solver.constraints import merge_groups
+        from myomesh.solver.system import step_constraints
         master = merge_groups(self.mesh.n_nodes, self.merged_pairs)
         for index in range(len(self.steps)):
             step_constraints(self, index, master)

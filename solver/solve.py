@@ -25,10 +25,10 @@ from pathlib import Path
 import numpy as np
 
 from myomesh.errors import MyomeshError, SolverError
-from solver.model import Model, RotationBC
-from solver.newton import StepContext, run_step
-from solver.results import ResultsWriter
-from solver.system import System
+from myomesh.solver.model import Model, RotationBC
+from myomesh.solver.newton import StepContext, run_step
+from myomesh.solver.results import ResultsWriter
+from myomesh.solver.system import System
 
 
 @dataclass
@@ -87,8 +87,8 @@ def reaction_sets(model: Model) -> dict[str, tuple[np.ndarray, np.ndarray | None
 
 def solve(model: Model, out_dir: str | os.PathLike, progress: bool = True) -> Result:
     """Solve every step of ``model``; write the results into ``out_dir``; see the module doc."""
-    from solver.amg import ReusableAMG
-    from solver.linalg import rigid_body_modes, solve_linear
+    from myomesh.solver.amg import ReusableAMG
+    from myomesh.solver.linalg import rigid_body_modes, solve_linear
 
     system = System(model)
     writer = ResultsWriter(out_dir, system, reaction_sets(model))

@@ -19,9 +19,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from myomesh.errors import SolverError
-from solver.constraints import DofMap, check_disjoint, merge_groups, rotation_displacement
-from solver.model import DisplacementBC, FixedBC, Model, RotationBC
-from solver.newton import Worst
+from myomesh.solver.constraints import DofMap, check_disjoint, merge_groups, rotation_displacement
+from myomesh.solver.model import DisplacementBC, FixedBC, Model, RotationBC
+from myomesh.solver.newton import Worst
 
 
 @dataclass
@@ -60,8 +60,8 @@ class System:
     """See the module docstring. ``X`` (n, 3) mm reference nodes of the model."""
 
     def __init__(self, model: Model):
-        from solver.assembly import Assembler
-        from solver.elements.hex8 import Hex8Block
+        from myomesh.solver.assembly import Assembler
+        from myomesh.solver.elements.hex8 import Hex8Block
 
         model.check()
         self.model = model
@@ -81,13 +81,13 @@ class System:
                                   fibre=None if fibre is None else fibre[b.cells],
                                   fractions=fractions, formulation=b.formulation)
             else:
-                from solver.elements.truss2 import Truss2Block
+                from myomesh.solver.elements.truss2 import Truss2Block
                 block = Truss2Block(self.X, self.master[mesh.trusses[b.cells]], material,
                                     mesh.truss_data["area"][b.cells])
             self.blocks.append(block)
             self.info.append(BlockInfo(b.name, b.kind, b.cells, curve))
         for s in model.springs:
-            from solver.elements.spring import SpringBlock
+            from myomesh.solver.elements.spring import SpringBlock
             pairs = self.master[s.pairs]
             self.blocks.append(SpringBlock(self.X, pairs, s.stiffness, anchors=s.anchors))
             self.info.append(BlockInfo(s.name, "spring", np.arange(len(pairs)), None))

@@ -11,10 +11,10 @@ from pathlib import Path
 
 import numpy as np
 
-from meshing.export.abaqus import write_inp
-from meshing.export.deck import write_deck
-from meshing.export.febio import write_feb
-from meshing.export.vtu import write_vtu
+from myomesh.meshing.export.abaqus import write_inp
+from myomesh.meshing.export.deck import write_deck
+from myomesh.meshing.export.febio import write_feb
+from myomesh.meshing.export.vtu import write_vtu
 from myomesh.mesh import Mesh
 
 

@@ -32,7 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
-from meshing.export.names import fibre_frames, safe_names
+from myomesh.meshing.export.names import fibre_frames, safe_names
 from myomesh.atomic import atomic_path
 from myomesh.errors import InputError
 from myomesh.mesh import Mesh

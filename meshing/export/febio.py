@@ -46,7 +46,7 @@ from pathlib import Path
 
 import numpy as np
 
-from meshing.export.names import fibre_frames, safe_names
+from myomesh.meshing.export.names import fibre_frames, safe_names
 from myomesh.atomic import atomic_path
 from myomesh.errors import MeshingError
 from myomesh.mesh import Mesh

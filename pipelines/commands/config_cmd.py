@@ -6,7 +6,7 @@ from pathlib import Path
 
 from myomesh.atomic import write_text
 from myomesh.errors import InputError
-from pipelines.config import TEMPLATE, load_config
+from myomesh.pipelines.config import TEMPLATE, load_config
 
 NAME = "config"
 HELP = "study config helpers: 'init PATH' writes a commented template"

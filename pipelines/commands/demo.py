@@ -6,8 +6,8 @@ import time
 
 from rich.console import Console
 
-from pipelines.config import load_config
-from pipelines.stages import PHANTOM, run_pipeline
+from myomesh.pipelines.config import load_config
+from myomesh.pipelines.stages import PHANTOM, run_pipeline
 
 NAME = "demo"
 HELP = "phantom arm -> segmentation -> mesh -> elbow torque-angle experiment -> HTML report"

@@ -11,7 +11,7 @@ from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
 from myomesh.errors import InputError
-from solver.fiber_history import load_fiber_config, run_fiber_history, write_fiber_csv
+from myomesh.solver.fiber_history import load_fiber_config, run_fiber_history, write_fiber_csv
 
 NAME = "fiber"
 HELP = "1-D material-point history of the extended multi-fibre Hill law (CSV out)"

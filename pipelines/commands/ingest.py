@@ -11,8 +11,8 @@ from pathlib import Path
 import numpy as np
 from rich.console import Console
 
-from imaging.imagefile import check_write_suffix
-from imaging.io import read_labelmap, read_volume, write_volume
+from myomesh.imaging.imagefile import check_write_suffix
+from myomesh.imaging.io import read_labelmap, read_volume, write_volume
 
 NAME = "ingest"
 HELP = "read and check an image (NIfTI/NRRD/MHA/DICOM folder), print a summary, write NIfTI"

@@ -18,8 +18,8 @@ import numpy as np
 from rich.console import Console
 from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
 
-from imaging.io import read_labelmap
-from meshing.pipeline import mesh_from_labels, write_bundle
+from myomesh.imaging.io import read_labelmap
+from myomesh.meshing.pipeline import mesh_from_labels, write_bundle
 from myomesh.configio import Section, load_mapping
 from myomesh.errors import ConfigError
 

@@ -15,10 +15,10 @@ import numpy as np
 import yaml
 from rich.console import Console
 
-from imaging.dicom import write_dicom_series
-from imaging.io import write_labelmap, write_volume
-from imaging.phantom import make_arm_phantom
-from imaging.segment import ARM_CT_PRESET
+from myomesh.imaging.dicom import write_dicom_series
+from myomesh.imaging.io import write_labelmap, write_volume
+from myomesh.imaging.phantom import make_arm_phantom
+from myomesh.imaging.segment import ARM_CT_PRESET
 from myomesh.atomic import atomic_dir, inside, write_json, write_text
 from myomesh.errors import InputError
 

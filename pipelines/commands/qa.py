@@ -40,7 +40,7 @@ def run(args) -> int:
     from rich.progress import Progress
     from rich.table import Table
 
-    from meshing.quality import build_quality_report, hex_quality
+    from myomesh.meshing.quality import build_quality_report, hex_quality
     from myomesh.meshfile import read_mesh
 
     out = Path(args.out)
@@ -56,8 +56,8 @@ def run(args) -> int:
                               progress=lambda done, total: bar.update(task, completed=done))
     labels = surfaces = None
     if args.labels:
-        from imaging.labels import read_labelmap
-        from meshing.surface import surfaces_from_labels
+        from myomesh.imaging.labels import read_labelmap
+        from myomesh.meshing.surface import surfaces_from_labels
 
         labels = read_labelmap(args.labels)
         meshed = [e.name for e in labels.table.entries if e.name in mesh.hex_sets]
@@ -97,7 +97,7 @@ def plot_histograms(quality: dict, n_hexes: int, path: Path) -> Path:
     import matplotlib.pyplot as plt
     import numpy as np
 
-    from meshing.quality import ACCEPTABLE
+    from myomesh.meshing.quality import ACCEPTABLE
 
     fig, axes = plt.subplots(3, 3, figsize=(12, 9), constrained_layout=True)
     for ax, name in zip(axes.ravel(), PLOTTED):

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from rich.console import Console
 
-from pipelines.config import STAGES, load_config
-from pipelines.stages import run_pipeline
+from myomesh.pipelines.config import STAGES, load_config
+from myomesh.pipelines.stages import run_pipeline
 
 NAME = "run"
 HELP = "run the cached pipeline (ingest ... report) on an image, a DICOM folder or 'phantom'"

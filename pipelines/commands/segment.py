@@ -8,9 +8,9 @@ from pathlib import Path
 import numpy as np
 from rich.console import Console
 
-from imaging.imagefile import check_write_suffix
-from imaging.io import read_labelmap, read_volume, write_labelmap
-from imaging.segment import segment
+from myomesh.imaging.imagefile import check_write_suffix
+from myomesh.imaging.io import read_labelmap, read_volume, write_labelmap
+from myomesh.imaging.segment import segment
 from myomesh.configio import Section
 
 NAME = "segment"

@@ -8,8 +8,8 @@ from __future__ import annotations
 from pathlib import Path
 
 from myomesh.errors import InputError
-from solver.deck import load_deck
-from solver.solve import solve
+from myomesh.solver.deck import load_deck
+from myomesh.solver.solve import solve
 
 NAME = "solve"
 HELP = "solve a finite-element deck (YAML/JSON, docs/deck.md) into a results folder"

@@ -84,10 +84,10 @@ import numpy as np
 from numba import njit, prange
 
 from myomesh.errors import SolverError
-from solver.kinematics import (DN_GAUSS, GAUSS_WEIGHTS, cauchy_stress, deformation_at,
+from myomesh.solver.kinematics import (DN_GAUSS, GAUSS_WEIGHTS, cauchy_stress, deformation_at,
                                gradients_at, inv3)
-from solver.materials.base import Material, PointContext
-from solver.materials.elastic import elastic_point_tangent as _point_tangent
+from myomesh.solver.materials.base import Material, PointContext
+from myomesh.solver.materials.elastic import elastic_point_tangent as _point_tangent
 
 # the elastic point law inlined into the kernels (numba IR inlining; a call per Gauss point
 # cost ~15 % of the standard kernel: arrays passed as structs, no optimisation across it).

@@ -16,8 +16,8 @@ from __future__ import annotations
 import numpy as np
 
 from myomesh.errors import SolverError
-from solver.elements.hex8 import BlockEval, element_buffers
-from solver.elements.truss2 import axial_pair
+from myomesh.solver.elements.hex8 import BlockEval, element_buffers
+from myomesh.solver.elements.truss2 import axial_pair
 
 
 class SpringBlock:

@@ -18,8 +18,8 @@ from __future__ import annotations
 import numpy as np
 
 from myomesh.errors import SolverError
-from solver.elements.hex8 import BlockEval, element_buffers, material_fractions
-from solver.materials.base import Material, PointContext
+from myomesh.solver.elements.hex8 import BlockEval, element_buffers, material_fractions
+from myomesh.solver.materials.base import Material, PointContext
 
 
 def axial_pair(d: np.ndarray, force: np.ndarray, dforce_dl: np.ndarray,

@@ -108,7 +108,7 @@ def register(cls: type[Material]) -> type[Material]:
 
 def _load_builtin() -> None:
     # Importing the modules registers their classes; done lazily to avoid import cycles.
-    from solver.materials import elastic, muscle, tendon, tendon_solid  # noqa: F401
+    from myomesh.solver.materials import elastic, muscle, tendon, tendon_solid  # noqa: F401
 
 
 def material_names(kind: str | None = None) -> list[str]:

@@ -25,8 +25,8 @@ from typing import Any
 import numpy as np
 from numba import njit, prange
 
-from solver.kinematics import det3, inv3
-from solver.materials.base import ErrorFactory, Material, Param, PointContext, register
+from myomesh.solver.kinematics import det3, inv3
+from myomesh.solver.materials.base import ErrorFactory, Material, Param, PointContext, register
 
 ELASTIC_PARAMS = (
     Param("E", "MPa", "Young's modulus (give E and nu, or mu and kappa)", positive=True,

@@ -44,7 +44,7 @@ single parameters (docs/fiber.md).
 
 from __future__ import annotations
 
-from solver.materials.hill import FibreType
+from myomesh.solver.materials.hill import FibreType
 
 _SERIES = {"alpha": 100.0, "beta": 0.01}
 

@@ -59,11 +59,11 @@ import numpy as np
 
 from myomesh.configio import Section
 from myomesh.errors import ConfigError, SolverError
-from solver.fiber_history import read_fibre_type as read_fibre_type_entry, read_gordon
-from solver.materials.base import ErrorFactory, Material, Param, PointContext, register
-from solver.materials.muscle_matrix import (add_fibre_stress, fibre_stretch, matrix_response,
+from myomesh.solver.fiber_history import read_fibre_type as read_fibre_type_entry, read_gordon
+from myomesh.solver.materials.base import ErrorFactory, Material, Param, PointContext, register
+from myomesh.solver.materials.muscle_matrix import (add_fibre_stress, fibre_stretch, matrix_response,
                                             reference_fibre)
-from solver.materials.hill import (DEFAULT_GORDON, HillMuscle, hill_update, total_fibre_stress,
+from myomesh.solver.materials.hill import (DEFAULT_GORDON, HillMuscle, hill_update, total_fibre_stress,
                                    total_fibre_tangent)
 
 HILL_PARAMS = (

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from solver.materials.base import Material, Param, PointContext, register
+from myomesh.solver.materials.base import Material, Param, PointContext, register
 
 
 @register

@@ -24,8 +24,8 @@ from typing import Any
 
 import numpy as np
 
-from solver.materials.base import Material, Param, PointContext, register
-from solver.materials.muscle_matrix import (add_fibre_stress, fibre_stretch, matrix_response,
+from myomesh.solver.materials.base import Material, Param, PointContext, register
+from myomesh.solver.materials.muscle_matrix import (add_fibre_stress, fibre_stretch, matrix_response,
                                             reference_fibre)
 
 

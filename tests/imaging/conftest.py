@@ -5,9 +5,9 @@ from __future__ import annotations
 import pytest
 from imaging_helpers import small_volume
 
-from imaging.dicom import write_dicom_series
-from imaging.phantom import make_arm_phantom
-from pipelines.cli import main
+from myomesh.imaging.dicom import write_dicom_series
+from myomesh.imaging.phantom import make_arm_phantom
+from myomesh.pipelines.cli import main
 
 
 @pytest.fixture(scope="session")

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from imaging.volume import Geometry, Volume
+from myomesh.imaging.volume import Geometry, Volume
 
 
 def rotation(ax: float, ay: float, az: float) -> np.ndarray:

@@ -13,8 +13,8 @@ import yaml
 from imaging_helpers import assert_one_line_error, small_volume
 from pydicom.data import get_testdata_file
 
-from imaging.io import read_labelmap, read_volume, write_labelmap
-from imaging.volume import Geometry, LabelEntry, LabelMap, LabelTable
+from myomesh.imaging.io import read_labelmap, read_volume, write_labelmap
+from myomesh.imaging.volume import Geometry, LabelEntry, LabelMap, LabelTable
 
 NIBABEL_DATA = Path(__import__("nibabel").__file__).parent / "tests" / "data"
 
@@ -22,7 +22,7 @@ NIBABEL_DATA = Path(__import__("nibabel").__file__).parent / "tests" / "data"
 @pytest.fixture(scope="module")
 def phantom_dir(tmp_path_factory):
     """``myomesh phantom`` output at 2.5 mm (small and quick)."""
-    from pipelines.cli import main
+    from myomesh.pipelines.cli import main
     out = tmp_path_factory.mktemp("ph") / "phantom"
     assert main(["phantom", "--out", str(out), "--spacing", "2.5", "--quiet"]) == 0
     return out
@@ -165,7 +165,7 @@ def test_4d_nifti(tmp_path, cli):
 def test_label_map_geometry_differs_from_image(tmp_path, cli):
     volume = small_volume()
     (tmp_path / "img").mkdir()
-    from imaging.io import write_volume
+    from myomesh.imaging.io import write_volume
     write_volume(volume, tmp_path / "img" / "ct.nii.gz")
     g = volume.geometry
     shifted = Geometry(g.spacing, tuple(np.asarray(g.origin) + [0.35, 0, 0]), g.direction)

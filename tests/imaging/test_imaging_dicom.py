@@ -16,9 +16,9 @@ from pydicom.dataset import Dataset, FileMetaDataset
 from pydicom.sequence import Sequence
 from pydicom.uid import ExplicitVRLittleEndian, generate_uid
 
-from imaging.dicom import SOP_CLASS, stored_rescale, write_dicom_series
-from imaging.io import read_volume
-from imaging.volume import Geometry, Volume
+from myomesh.imaging.dicom import SOP_CLASS, stored_rescale, write_dicom_series
+from myomesh.imaging.io import read_volume
+from myomesh.imaging.volume import Geometry, Volume
 from myomesh.errors import MyomeshError
 
 # Stored values are int16 with slope (max - min) / 65000: the round trip is exact to slope/2,

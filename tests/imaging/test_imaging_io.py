@@ -10,10 +10,10 @@ import pytest
 import SimpleITK as sitk
 from imaging_helpers import rotation, small_volume
 
-from imaging.io import read_label_table, read_labelmap, read_volume, write_labelmap, write_volume
-from imaging.labels import sidecar_path
-from imaging.regrid import to_sitk
-from imaging.volume import Geometry, LabelEntry, LabelMap, LabelTable
+from myomesh.imaging.io import read_label_table, read_labelmap, read_volume, write_labelmap, write_volume
+from myomesh.imaging.labels import sidecar_path
+from myomesh.imaging.regrid import to_sitk
+from myomesh.imaging.volume import Geometry, LabelEntry, LabelMap, LabelTable
 from myomesh.errors import ConfigError, ImagingError
 
 NIBABEL_DATA = Path(nibabel.__file__).parent / "tests" / "data"

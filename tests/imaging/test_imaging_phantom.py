@@ -7,7 +7,7 @@ import pytest
 from scipy import ndimage
 from scipy.spatial import cKDTree
 
-from imaging.phantom import (NOISE_HU, TISSUE_HU, MUSCLE, make_arm_phantom,
+from myomesh.imaging.phantom import (NOISE_HU, TISSUE_HU, MUSCLE, make_arm_phantom,
                              rotation_about_elbow)
 from myomesh.errors import InputError
 

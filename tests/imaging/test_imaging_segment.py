@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 from scipy import ndimage
 
-from imaging.phantom import make_arm_phantom
-from imaging.regrid import crop_to_roi, resample_isotropic
-from imaging.segment import closing, opening, segment
-from imaging.volume import Geometry, Volume
+from myomesh.imaging.phantom import make_arm_phantom
+from myomesh.imaging.regrid import crop_to_roi, resample_isotropic
+from myomesh.imaging.segment import closing, opening, segment
+from myomesh.imaging.volume import Geometry, Volume
 from myomesh.errors import ConfigError
 
 
@@ -156,7 +156,7 @@ def test_distance_transform_morphology_equals_ball_morphology(radius, spacing):
 
 
 def test_phantom_segment_yaml_is_the_preset_with_landmarks(tmp_path):
-    from pipelines.cli import main
+    from myomesh.pipelines.cli import main
     assert main(["phantom", "--out", str(tmp_path / "p"), "--spacing", "4", "--quiet"]) == 0
     import yaml
     cfg = yaml.safe_load((tmp_path / "p" / "segment.yaml").read_text())

@@ -16,8 +16,8 @@ import math
 import numpy as np
 import pytest
 
-from imaging.volume import Provenance
-from meshing.labels_geometry import cylinder, ellipsoid, grid_around, paint_labels, sphere
+from myomesh.imaging.volume import Provenance
+from myomesh.meshing.labels_geometry import cylinder, ellipsoid, grid_around, paint_labels, sphere
 
 
 def rotation(axis, angle_deg) -> np.ndarray:

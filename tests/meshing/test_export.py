@@ -9,11 +9,11 @@ import pytest
 import yaml
 from partb_meshes import voxel_mesh
 
-from meshing.export import EXPORTS, ExportContext
-from meshing.export.abaqus import read_fractions, read_orientations, write_inp
-from meshing.export.febio import write_feb
-from meshing.fractions import uniform_fractions
-from meshing.tendons import add_trusses, attachment_candidates, tendon_trusses
+from myomesh.meshing.export import EXPORTS, ExportContext
+from myomesh.meshing.export.abaqus import read_fractions, read_orientations, write_inp
+from myomesh.meshing.export.febio import write_feb
+from myomesh.meshing.fractions import uniform_fractions
+from myomesh.meshing.tendons import add_trusses, attachment_candidates, tendon_trusses
 from myomesh.meshfile import read_mesh
 
 
@@ -156,7 +156,7 @@ ROLES = {"radius": "bone", "biceps": "muscle", "biceps_tendon_distal": "tendon"}
 
 
 def test_deck_reads_back_through_the_solver(model, tmp_path):
-    from solver.deck import load_deck
+    from myomesh.solver.deck import load_deck
     ctx = ExportContext(roles=ROLES)
     EXPORTS["vtu"][1](tmp_path / "mesh.vtu", model, ctx)
     path = EXPORTS["deck"][1](tmp_path / "deck.yaml", model, ctx)

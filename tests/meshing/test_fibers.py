@@ -8,9 +8,9 @@ from partb_meshes import annulus_mesh, cylinder_labels, spindle_labels, voxel_me
 from skfem.helpers import dot, grad
 from skfem.io.meshio import to_meshio
 
-from meshing.attachments import choose_ends, contact_patches
-from meshing.fibers import fibre_field_checks, laplace_fibres, principal_axis_fibres
-from meshing.hexfaces import hex_centroids
+from myomesh.meshing.attachments import choose_ends, contact_patches
+from myomesh.meshing.fibers import fibre_field_checks, laplace_fibres, principal_axis_fibres
+from myomesh.meshing.hexfaces import hex_centroids
 from myomesh.errors import MeshingError
 from myomesh.mesh import Mesh
 

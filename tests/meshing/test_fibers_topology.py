@@ -4,8 +4,8 @@ face normals, exact volumes, and gradients that reproduce linear fields."""
 import numpy as np
 from partb_meshes import voxel_mesh
 
-from meshing.hexbasis import centroid_gradients, gauss_gradients
-from meshing.hexfaces import boundary_faces, face_neighbour_pairs, hex_volumes, quad_areas
+from myomesh.meshing.hexbasis import centroid_gradients, gauss_gradients
+from myomesh.meshing.hexfaces import boundary_faces, face_neighbour_pairs, hex_volumes, quad_areas
 
 
 def _box(a=2, b=3, c=4):

@@ -5,11 +5,11 @@ import numpy as np
 import pytest
 from partb_meshes import cylinder_labels, voxel_mesh
 
-from imaging.volume import Geometry, Volume
-from meshing.fractions import (JOHNSON_1973_BICEPS_TYPE_I, check_composition,
+from myomesh.imaging.volume import Geometry, Volume
+from myomesh.meshing.fractions import (JOHNSON_1973_BICEPS_TYPE_I, check_composition,
                                depth_below_surface, depth_fractions, image_fractions,
                                proximal_distal_fractions, uniform_fractions)
-from meshing.hexfaces import hex_centroids
+from myomesh.meshing.hexfaces import hex_centroids
 from myomesh.errors import ConfigError, MeshingError
 
 ULP_TOL = 4 * np.finfo(float).eps   # a row sum of k <= 3 renormalised terms: a few ulp

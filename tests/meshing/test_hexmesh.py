@@ -8,10 +8,10 @@ import pytest
 from conftest import (analytic_volumes, make_cylinder_labels, make_ellipsoid_labels,
                       make_sphere_labels)
 
-from imaging.volume import Geometry, LabelEntry, LabelMap, LabelTable
-from meshing.hexfaces import node_components
-from meshing.hexmesh import (MIN_SCALED_JACOBIAN, hexmesh_from_labels, overlap_weights)
-from meshing.quality import EDGES, hex_quality, min_scaled_jacobian
+from myomesh.imaging.volume import Geometry, LabelEntry, LabelMap, LabelTable
+from myomesh.meshing.hexfaces import node_components
+from myomesh.meshing.hexmesh import (MIN_SCALED_JACOBIAN, hexmesh_from_labels, overlap_weights)
+from myomesh.meshing.quality import EDGES, hex_quality, min_scaled_jacobian
 from myomesh.errors import ConfigError, ImagingError, MeshingError
 
 

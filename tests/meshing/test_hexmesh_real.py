@@ -14,9 +14,9 @@ import numpy as np
 import pytest
 import pyvista as pv
 
-from imaging.volume import Geometry, LabelEntry, LabelMap, LabelTable
-from meshing.hexmesh import hexmesh_from_labels
-from meshing.quality import min_scaled_jacobian
+from myomesh.imaging.volume import Geometry, LabelEntry, LabelMap, LabelTable
+from myomesh.meshing.hexmesh import hexmesh_from_labels
+from myomesh.meshing.quality import min_scaled_jacobian
 
 EXAMPLES = os.path.join(os.path.dirname(pv.__file__), "examples")
 CASES = {

@@ -10,9 +10,9 @@ import SimpleITK as sitk
 import yaml
 from partb_meshes import cylinder_labels
 
-from imaging.phantom import make_arm_phantom
+from myomesh.imaging.phantom import make_arm_phantom
 from myomesh.meshfile import read_mesh
-from pipelines.cli import main
+from myomesh.pipelines.cli import main
 
 DOC = Path(__file__).resolve().parents[2] / "docs" / "mesh_config.md"
 

@@ -7,10 +7,10 @@ import pytest
 import SimpleITK as sitk
 import yaml
 
-from imaging.volume import Geometry, LabelEntry, LabelMap, LabelTable
-from meshing import fibre_picture
-from meshing.hexfaces import hex_centroids, hex_volumes
-from meshing.pipeline import mesh_from_labels, write_bundle
+from myomesh.imaging.volume import Geometry, LabelEntry, LabelMap, LabelTable
+from myomesh.meshing import fibre_picture
+from myomesh.meshing.hexfaces import hex_centroids, hex_volumes
+from myomesh.meshing.pipeline import mesh_from_labels, write_bundle
 from myomesh.configio import Section
 from myomesh.errors import ConfigError
 

@@ -12,10 +12,10 @@ import vtk
 from conftest import make_sphere_labels
 from vtk.util.numpy_support import vtk_to_numpy
 
-from meshing.hexmesh import hexmesh_from_labels
-from meshing.quality import (ACCEPTABLE, DBL_MAX, build_quality_report, hex_quality,
+from myomesh.meshing.hexmesh import hexmesh_from_labels
+from myomesh.meshing.quality import (ACCEPTABLE, DBL_MAX, build_quality_report, hex_quality,
                              min_scaled_jacobian)
-from meshing.surface import surfaces_from_labels
+from myomesh.meshing.surface import surfaces_from_labels
 from myomesh.mesh import Mesh
 
 UNIT = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0],

@@ -7,10 +7,10 @@ import json
 import numpy as np
 from conftest import make_sphere_labels
 
-from meshing.hexmesh import hexmesh_from_labels
+from myomesh.meshing.hexmesh import hexmesh_from_labels
 from myomesh.mesh import Mesh
 from myomesh.meshfile import write_mesh
-from pipelines.cli import main
+from myomesh.pipelines.cli import main
 
 UNIT = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0],
                  [0, 0, 1], [1, 0, 1], [1, 1, 1], [0, 1, 1]], dtype=float)
@@ -62,7 +62,7 @@ def test_qa_report_must_be_json(tmp_path, capsys):
 
 
 def test_qa_with_labels_checks_volume_and_surface_deviation(tmp_path):
-    from imaging.labels import write_labelmap
+    from myomesh.imaging.labels import write_labelmap
 
     labels = make_sphere_labels()
     write_labelmap(labels, tmp_path / "ball.nii.gz")

@@ -7,8 +7,8 @@ import pytest
 import trimesh
 from conftest import analytic_volumes, make_sphere_labels, rotation
 
-from imaging.volume import Geometry, LabelEntry, LabelMap, LabelTable
-from meshing.surface import (SurfaceMesh, check_surface, repair_surface, surfaces_from_labels,
+from myomesh.imaging.volume import Geometry, LabelEntry, LabelMap, LabelTable
+from myomesh.meshing.surface import (SurfaceMesh, check_surface, repair_surface, surfaces_from_labels,
                              write_surface)
 from myomesh.errors import ConfigError, ImagingError, InputError, MeshingError
 

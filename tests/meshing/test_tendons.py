@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 from partb_meshes import voxel_mesh
 
-from meshing.attachments import contact_patches
-from meshing.hexfaces import hex_volumes
-from meshing.tendons import (add_trusses, attachment_candidates, end_area,
+from myomesh.meshing.attachments import contact_patches
+from myomesh.meshing.hexfaces import hex_volumes
+from myomesh.meshing.tendons import (add_trusses, attachment_candidates, end_area,
                              line_of_action_trusses, tendon_trusses)
 from myomesh.errors import MeshingError
 

@@ -39,7 +39,7 @@ def tiny_config(tmp_path_factory) -> Path:
 @pytest.fixture(scope="session")
 def demo_run(tiny_config, tmp_path_factory):
     """``myomesh run phantom --out OUT --config tiny.yaml`` once: (OUT, stdout lines)."""
-    from pipelines.cli import main
+    from myomesh.pipelines.cli import main
     out = tmp_path_factory.mktemp("run") / "out"
     buf = io.StringIO()
     with contextlib.redirect_stdout(buf):

@@ -7,7 +7,7 @@ import time
 import pytest
 
 from myomesh.errors import InputError
-from pipelines.cache import StageStore, code_digest, digest_json, digest_tree, exclusive
+from myomesh.pipelines.cache import StageStore, code_digest, digest_json, digest_tree, exclusive
 
 
 def test_digests_are_content_based(tmp_path):
@@ -27,11 +27,11 @@ def test_digests_are_content_based(tmp_path):
 
 
 def test_code_digest_tracks_module_sources():
-    assert code_digest(("pipelines.cache",)) == code_digest(("pipelines.cache",))
-    assert code_digest(("pipelines.cache",)) != code_digest(("pipelines.config",))
+    assert code_digest(("myomesh.pipelines.cache",)) == code_digest(("myomesh.pipelines.cache",))
+    assert code_digest(("myomesh.pipelines.cache",)) != code_digest(("myomesh.pipelines.config",))
     # a package hashes all its files; a missing module still gives a (different) digest
-    assert code_digest(("pipelines",)) != code_digest(("pipelines.cache",))
-    assert code_digest(("no_such_module_xyz",)) != code_digest(("pipelines.cache",))
+    assert code_digest(("myomesh.pipelines",)) != code_digest(("myomesh.pipelines.cache",))
+    assert code_digest(("no_such_module_xyz",)) != code_digest(("myomesh.pipelines.cache",))
 
 
 def test_record_is_valid_only_for_its_key_and_intact_folder(tmp_path):

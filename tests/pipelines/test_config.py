@@ -7,8 +7,8 @@ import dataclasses
 import pytest
 
 from myomesh.errors import ConfigError
-from pipelines.cli import main
-from pipelines.config import TEMPLATE, StudyConfig, load_config, stage_parameters
+from myomesh.pipelines.cli import main
+from myomesh.pipelines.config import TEMPLATE, StudyConfig, load_config, stage_parameters
 
 
 def write(tmp_path, text, name="study.yaml"):

@@ -16,8 +16,8 @@ import numpy as np
 import pytest
 
 from myomesh.meshfile import read_mesh
-from pipelines.config import STAGES, load_config
-from pipelines.stages import PHANTOM, run_pipeline
+from myomesh.pipelines.config import STAGES, load_config
+from myomesh.pipelines.stages import PHANTOM, run_pipeline
 
 
 def torque_rows(out):
@@ -121,7 +121,7 @@ def test_run_killed_mid_stage_resumes(tiny_config, tmp_path):
     """SIGKILL a real ``myomesh run`` while its mesh stage is being written; the next run
     removes the leftovers, keeps ingest and segment, and redoes the mesh stage only."""
     out = tmp_path / "out"
-    proc = subprocess.Popen([sys.executable, "-m", "pipelines.cli", "run", PHANTOM, "--out",
+    proc = subprocess.Popen([sys.executable, "-m", "myomesh.pipelines.cli", "run", PHANTOM, "--out",
                              str(out), "--config", str(tiny_config), "--until", "mesh"],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.time() + 120

@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 
 from myomesh.errors import ConfigError, InputError
-from pipelines.reference import (REFERENCE_FILE, comparison_figure, curve_errors,
+from myomesh.pipelines.reference import (REFERENCE_FILE, comparison_figure, curve_errors,
                                  load_reference, read_table)
-from pipelines.report import validation
+from myomesh.pipelines.report import validation
 
 RETURN_ANGLES = np.arange(125.0, 24.0, -10.0)        # the demo's return points, 125 -> 25 deg
 

@@ -10,10 +10,10 @@ import sys
 import pytest
 import yaml
 
-from imaging.io import write_volume
-from imaging.phantom import make_arm_phantom
-from pipelines.cli import main
-from pipelines.commands.workflow import SNAKEFILE
+from myomesh.imaging.io import write_volume
+from myomesh.imaging.phantom import make_arm_phantom
+from myomesh.pipelines.cli import main
+from myomesh.pipelines.commands.workflow import SNAKEFILE
 
 SUBJECTS = ("s01", "s02")
 UNTIL = "report"        # the whole chain, ingest -> ... -> report, for each subject

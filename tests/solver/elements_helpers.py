@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from solver.assembly import Assembler
+from myomesh.solver.assembly import Assembler
 
 UNIT_CUBE = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0],
                       [0, 0, 1], [1, 0, 1], [1, 1, 1], [0, 1, 1]], dtype=float)  # (8,3)

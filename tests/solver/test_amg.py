@@ -9,11 +9,11 @@ import scipy.sparse.linalg as spla
 
 from elements_helpers import grid_mesh
 from myomesh.errors import ConfigError, SolverError
-from solver.amg import ReusableAMG
-from solver.assembly import Assembler
-from solver.elements.hex8 import Hex8Block
-from solver.linalg import rigid_body_modes
-from solver.materials.base import make_material
+from myomesh.solver.amg import ReusableAMG
+from myomesh.solver.assembly import Assembler
+from myomesh.solver.elements.hex8 import Hex8Block
+from myomesh.solver.linalg import rigid_body_modes
+from myomesh.solver.materials.base import make_material
 
 
 def clamped_tangents(n=(10, 9, 8)):
@@ -104,7 +104,7 @@ def test_node_blocks_are_copied_exactly_and_other_matrices_still_convert():
     # A clamped tangent (whole nodes removed) is copied block by block: the BSR equals the
     # CSR entry by entry (a copy, no arithmetic: exact). With one dof of a node removed the
     # rows no longer come in node triples; SciPy's conversion is then used, still exact.
-    from solver.amg import node_blocked
+    from myomesh.solver.amg import node_blocked
 
     (K0, _), free, X = clamped_tangents((5, 4, 4))
     Kb = node_blocked(K0)
@@ -119,7 +119,7 @@ def test_node_blocks_are_copied_exactly_and_other_matrices_still_convert():
 def test_an_indefinite_coarsest_level_falls_back_to_the_pseudo_inverse():
     # Dense Cholesky of the coarsest level needs it positive definite; shifted to the middle
     # of the spectrum it is not, and the hierarchy carries the SVD pseudo-inverse instead.
-    from solver.amg import build_hierarchy
+    from myomesh.solver.amg import build_hierarchy
 
     (K0, _), free, X = clamped_tangents((5, 4, 4))
     assert "cholesky" in build_hierarchy(K0, rigid_body_modes(X, free)).coarse_solver.name()

@@ -7,11 +7,11 @@ import pytest
 
 from elements_helpers import grid_mesh
 from myomesh.errors import ConfigError, SolverError
-from solver.assembly import Assembler
-from solver.elements.hex8 import Hex8Block
-from solver.elements.spring import SpringBlock
-from solver.elements.truss2 import Truss2Block
-from solver.materials.base import make_material
+from myomesh.solver.assembly import Assembler
+from myomesh.solver.elements.hex8 import Hex8Block
+from myomesh.solver.elements.spring import SpringBlock
+from myomesh.solver.elements.truss2 import Truss2Block
+from myomesh.solver.materials.base import make_material
 
 
 def mixed_model():
@@ -108,7 +108,7 @@ def test_hex8_pieces_assemble_to_the_element_by_element_sum(monkeypatch, law):
     # divide neither each other nor the 27 elements, the assembled K, f, trial state and
     # det F must equal single-element blocks summed densely (no piece or offset mixed up);
     # 1e-13: only the summation order of shared entries differs.
-    from solver.elements import hex8
+    from myomesh.solver.elements import hex8
     monkeypatch.setattr(hex8, "PAIR_CHUNK", 7)
     monkeypatch.setattr(hex8, "CHUNK", 10)
     X, cells = grid_mesh(3, 3, 3, size=(3.0, 3.0, 3.0))

@@ -18,8 +18,8 @@ import numpy as np
 import pytest
 
 from solve_helpers import box_mesh
-from solver.model import Model
-from solver.solve import solve
+from myomesh.solver.model import Model
+from myomesh.solver.solve import solve
 
 E, L, H, P = 1000.0, 10.0, 1.0, 1e-3
 TIMOSHENKO = P * L ** 3 / (3 * E * H ** 4 / 12) + P * L / (5 / 6 * E / 2 * H * H)
@@ -58,8 +58,8 @@ def test_amg_with_a_reused_hierarchy_gives_the_direct_answer(tmp_path, monkeypat
     built once per step and reused by every Newton iteration, lands on the direct solution.
     Both solve to a relative linear residual of 1e-10 and Newton to rtol 1e-6, so the tip
     deflections agree to ~1e-6 relative; 1e-5 leaves room for the different iterate paths."""
-    from solver import amg as amg_module
-    from solver.model import SolverOptions
+    from myomesh.solver import amg as amg_module
+    from myomesh.solver.model import SolverOptions
 
     builds = []
     original = amg_module.ReusableAMG.solve

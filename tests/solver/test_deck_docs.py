@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from pipelines.cli import main
+from myomesh.pipelines.cli import main
 from solve_helpers import neo_hookean_uniaxial_force
 
 DOC = Path(__file__).resolve().parents[2] / "docs" / "deck.md"

@@ -11,7 +11,7 @@ import copy
 import pytest
 import yaml
 
-from pipelines.cli import main
+from myomesh.pipelines.cli import main
 from solve_helpers import bar_deck
 
 VALID = bar_deck()

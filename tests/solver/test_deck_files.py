@@ -9,8 +9,8 @@ import pytest
 
 from myomesh.meshfile import write_mesh
 from solve_helpers import box_mesh, neo_hookean_uniaxial_force, write_deck
-from solver.deck import load_deck
-from solver.solve import solve
+from myomesh.solver.deck import load_deck
+from myomesh.solver.solve import solve
 
 DECK = {
     "version": 1,

@@ -6,7 +6,7 @@ import csv
 import numpy as np
 import pytest
 
-from pipelines.cli import main
+from myomesh.pipelines.cli import main
 
 # Written by hand from docs/fiber.md, as a user would: two fibre types (one from the library,
 # one explicit), an activation ramp up and a partial ramp down, isometric holds, constant-rate

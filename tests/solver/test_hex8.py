@@ -9,11 +9,11 @@ from scipy.integrate import dblquad
 from elements_helpers import (UNIT_CUBE, distorted_hex, distorted_patch, fd_tangent, grid_mesh,
                               newton_solve)
 from myomesh.errors import SolverError
-from solver.assembly import Assembler
-from solver.elements.hex8 import Hex8Block
-from solver.kinematics import (DN_GAUSS, GAUSS_POINTS, GAUSS_WEIGHTS, NODE_SIGNS,
+from myomesh.solver.assembly import Assembler
+from myomesh.solver.elements.hex8 import Hex8Block
+from myomesh.solver.kinematics import (DN_GAUSS, GAUSS_POINTS, GAUSS_WEIGHTS, NODE_SIGNS,
                                reference_gradients, shape_functions, shape_gradients)
-from solver.materials.base import make_material
+from myomesh.solver.materials.base import make_material
 
 
 def material(name="neo_hookean", **values):

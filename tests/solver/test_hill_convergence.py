@@ -3,7 +3,7 @@ converge at first order in Δt to a Radau (rtol 1e-10) integration of that model
 
 import numpy as np
 
-from solver.materials.hill import FibreType, HillMuscle, hill_update
+from myomesh.solver.materials.hill import FibreType, HillMuscle, hill_update
 
 SLOW = FibreType("slow", sigma0=0.3, lambda_dot_m0=4.0, c=6.0, alpha=100.0, beta=0.01)
 FAST = FibreType("fast", sigma0=0.25, lambda_dot_m0=12.0, c=3.5, alpha=80.0, beta=0.02)

@@ -15,8 +15,8 @@ import math
 import numpy as np
 import pytest
 
-from solver.materials.fibre_library import FIBRE_LIBRARY
-from solver.materials.hill import HillMuscle, _log1p_small, hill_update
+from myomesh.solver.materials.fibre_library import FIBRE_LIBRARY
+from myomesh.solver.materials.hill import HillMuscle, _log1p_small, hill_update
 
 STEPS = [1e-4, 1e-3, 1e-2, 0.1, 0.5, 1.0, 2.0, 10.0]  # s
 

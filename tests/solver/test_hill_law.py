@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from myomesh.errors import ConfigError, SolverError
-from solver.materials.fibre_library import FIBRE_LIBRARY, library_fibre
-from solver.materials.hill import (DEFAULT_GORDON, ECCENTRIC_KNEE, ECCENTRIC_MAX, FibreType,
+from myomesh.solver.materials.fibre_library import FIBRE_LIBRARY, library_fibre
+from myomesh.solver.materials.hill import (DEFAULT_GORDON, ECCENTRIC_KNEE, ECCENTRIC_MAX, FibreType,
                                    GordonCurve, HillMuscle, force_velocity, hill_update,
                                    total_fibre_stress, total_fibre_tangent)
 

@@ -16,8 +16,8 @@ import pytest
 
 from myomesh.mesh import Mesh
 from solve_helpers import box_mesh
-from solver.model import Model
-from solver.solve import solve
+from myomesh.solver.model import Model
+from myomesh.solver.solve import solve
 
 P, L = 0.6, 8.0
 
@@ -82,7 +82,7 @@ def test_hinge_deck_muscle_force_times_arm_equals_load_times_lever(tmp_path):
     1e-5)."""
     import csv
 
-    from pipelines.cli import main
+    from myomesh.pipelines.cli import main
     from solve_helpers import DECKS
     out = tmp_path / "out"
     assert main(["solve", str(DECKS / "hinge_moment.yaml"), "--out", str(out), "--quiet"]) == 0

@@ -7,10 +7,10 @@ import pytest
 
 from elements_helpers import grid_mesh
 from myomesh.errors import ConfigError, SolverError
-from solver import linalg
-from solver.assembly import Assembler
-from solver.elements.hex8 import Hex8Block
-from solver.materials.base import make_material
+from myomesh.solver import linalg
+from myomesh.solver.assembly import Assembler
+from myomesh.solver.elements.hex8 import Hex8Block
+from myomesh.solver.materials.base import make_material
 
 
 def elastic_system(n=(6, 5, 4)):

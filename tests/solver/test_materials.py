@@ -8,9 +8,9 @@ from scipy.optimize import brentq
 
 from elements_helpers import UNIT_CUBE, newton_solve
 from myomesh.errors import ConfigError
-from solver.elements.hex8 import Hex8Block
-from solver.materials.base import PointContext, make_material, material_names
-from solver.materials.elastic import lame_parameters
+from myomesh.solver.elements.hex8 import Hex8Block
+from myomesh.solver.materials.base import PointContext, make_material, material_names
+from myomesh.solver.materials.elastic import lame_parameters
 
 ERR = ConfigError
 

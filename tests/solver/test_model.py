@@ -10,10 +10,10 @@ from scipy.spatial.transform import Rotation
 
 from myomesh.errors import SolverError
 from solve_helpers import box_mesh
-from solver.constraints import merge_groups, rotation_displacement
-from solver.loadcurves import LoadCurve
-from solver.model import Model
-from solver.solve import solve
+from myomesh.solver.constraints import merge_groups, rotation_displacement
+from myomesh.solver.loadcurves import LoadCurve
+from myomesh.solver.model import Model
+from myomesh.solver.solve import solve
 
 
 def test_load_curve_linear_step_and_constant_extension():

@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from solver.materials.muscle_matrix import matrix_response
+from myomesh.solver.materials.muscle_matrix import matrix_response
 
 MU, K = 0.1, 5.0
 

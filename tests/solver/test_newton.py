@@ -13,8 +13,8 @@ from scipy.optimize import brentq
 
 from myomesh.errors import ConvergenceError
 from solve_helpers import box_mesh, neo_hookean_uniaxial_force
-from solver.model import Model, SolverOptions
-from solver.solve import solve
+from myomesh.solver.model import Model, SolverOptions
+from myomesh.solver.solve import solve
 
 
 def _column(n_layers: int, E: float = 1.0, nu: float = 0.3) -> Model:
@@ -164,7 +164,7 @@ def test_line_search_backs_off_an_iterate_a_material_refuses():
     law refuses a fibre stretch <= 0) is halved until it is accepted; with it off the refusal
     propagates (the increment fails and is cut back)."""
     from myomesh.errors import SolverError
-    from solver.newton import line_search
+    from myomesh.solver.newton import line_search
     free = np.arange(2)
     seen = []
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 
 from solve_helpers import box_mesh
-from solver.model import Model, SolverOptions
-from solver.solve import solve
+from myomesh.solver.model import Model, SolverOptions
+from myomesh.solver.solve import solve
 
 
 def _two_step_block(method: str, out):
@@ -29,7 +29,7 @@ def test_the_hierarchy_of_the_first_step_serves_the_second(tmp_path, monkeypatch
     # Every Newton iteration of both steps goes through one ReusableAMG (one instance, and
     # fewer builds than solves); the answer equals the direct one to 1e-6 relative (CG stops
     # at 1e-10 relative residual, Newton at its own 1e-6-level tolerance on both paths).
-    from solver import amg as amg_module
+    from myomesh.solver import amg as amg_module
 
     seen, builds = set(), []
     original = amg_module.ReusableAMG.solve

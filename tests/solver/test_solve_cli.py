@@ -6,7 +6,7 @@ from __future__ import annotations
 import copy
 import json
 
-from pipelines.cli import main
+from myomesh.pipelines.cli import main
 from solve_helpers import bar_deck, write_deck
 
 VALID = bar_deck()

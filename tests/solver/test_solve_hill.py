@@ -24,11 +24,11 @@ import yaml
 
 from myomesh.configio import Section
 from solve_helpers import DECKS
-from solver.deck import model_from_section
-from solver.loadcurves import LoadCurve
-from solver.materials.fibre_library import FIBRE_LIBRARY
-from solver.materials.hill import FibreType, HillMuscle, hill_update
-from solver.solve import solve
+from myomesh.solver.deck import model_from_section
+from myomesh.solver.loadcurves import LoadCurve
+from myomesh.solver.materials.fibre_library import FIBRE_LIBRARY
+from myomesh.solver.materials.hill import FibreType, HillMuscle, hill_update
+from myomesh.solver.solve import solve
 
 AREA, LENGTH, PHI = 100.0, 10.0, 0.8
 

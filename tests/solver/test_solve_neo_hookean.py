@@ -16,7 +16,7 @@ import meshio
 import numpy as np
 import pytest
 
-from pipelines.cli import main
+from myomesh.pipelines.cli import main
 from solve_helpers import DECKS, neo_hookean_uniaxial_force
 
 E, NU, AREA, LENGTH, STRETCH = 3.0, 0.4, 100.0, 10.0, 1.6

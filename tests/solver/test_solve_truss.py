@@ -15,12 +15,12 @@ import yaml
 
 from myomesh.configio import Section
 from solve_helpers import DECKS
-from solver.deck import model_from_section
-from solver.loadcurves import LoadCurve
-from solver.materials.fibre_library import FIBRE_LIBRARY
-from solver.materials.hill import FibreType, HillMuscle, hill_update, total_fibre_stress
-from solver import newton
-from solver.solve import solve
+from myomesh.solver.deck import model_from_section
+from myomesh.solver.loadcurves import LoadCurve
+from myomesh.solver.materials.fibre_library import FIBRE_LIBRARY
+from myomesh.solver.materials.hill import FibreType, HillMuscle, hill_update, total_fibre_stress
+from myomesh.solver import newton
+from myomesh.solver.solve import solve
 
 AREA, TENDON_L, MUSCLE_L, E_TENDON = 10.0, 20.0, 100.0, 20.0
 
