@@ -78,7 +78,7 @@ def run_case(name: str, assembly_only: bool = False) -> dict:
     from myomesh.solver import linalg
     from myomesh.solver.assembly import Assembler
     from myomesh.solver.elements.hex8 import Hex8Block
-    from myomesh.solver.materials.base import make_material
+    from myomesh.solver.materials.registry import make_material
 
     err = lambda m: ConfigError(m)  # noqa: E731
     neo = make_material("neo_hookean", {"E": 1.0, "nu": 0.3}, err)
@@ -169,7 +169,7 @@ def run_peer(X: np.ndarray, cells: np.ndarray, check: bool) -> dict:
         from myomesh.errors import ConfigError
         from myomesh.solver.assembly import Assembler
         from myomesh.solver.elements.hex8 import Hex8Block
-        from myomesh.solver.materials.base import make_material
+        from myomesh.solver.materials.registry import make_material
         svk = make_material("st_venant_kirchhoff", {"E": 1.0, "nu": 0.3}, ConfigError)
         K, _, _, _ = Assembler(len(X), [Hex8Block(X, cells, svk, formulation="standard")]) \
             .assemble(np.zeros_like(X), [{}], 1.0, [0.0])
@@ -185,7 +185,7 @@ def run_crossover() -> list[dict]:
     from myomesh.solver import linalg
     from myomesh.solver.assembly import Assembler
     from myomesh.solver.elements.hex8 import Hex8Block
-    from myomesh.solver.materials.base import make_material
+    from myomesh.solver.materials.registry import make_material
 
     svk = make_material("st_venant_kirchhoff", {"E": 1.0, "nu": 0.3}, ConfigError)
     rows = []

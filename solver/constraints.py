@@ -14,6 +14,10 @@ n by angle θ moves exactly (finite rotation, Rodrigues' formula)::
     R(θ) = cos θ I + sin θ [n]x + (1 − cos θ) n⊗n,     u = R(θ)(X − p) + p − X
 
 so a body driven this way stays strain-free whatever θ is.
+
+**Per step** (:func:`step_constraints`) the model's global conditions and those of the step
+are gathered into constrained dof ids and their prescribed values u_c(t) (mm); a dof that two
+conditions constrain is an error.
 """
 
 from __future__ import annotations
@@ -23,6 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from myomesh.errors import SolverError
+from myomesh.solver.definitions import DisplacementBC, FixedBC, RotationBC
 
 
 def merge_groups(n_nodes: int, pairs: np.ndarray) -> np.ndarray:
@@ -90,7 +95,6 @@ class DofMap:
         return cls(n_nodes, np.asarray(master, dtype=np.int64), constrained, np.flatnonzero(used))
 
 
-
 def check_disjoint(owner: dict[int, str], dofs: np.ndarray, label: str) -> None:
     """Record ``dofs`` as owned by constraint ``label``; raise if another one already owns one.
 
@@ -103,3 +107,45 @@ def check_disjoint(owner: dict[int, str], dofs: np.ndarray, label: str) -> None:
         if previous != label:
             raise SolverError(f"{label} constrains node {int(dof) // 3} {'xyz'[int(dof) % 3]}, "
                               f"which {previous} already constrains")
+
+
+def step_constraints(model, index: int, master: np.ndarray) -> tuple[np.ndarray, list]:
+    """Constrained dof ids (c,) of step ``index`` of ``model`` (a :class:`solver.model.Model`:
+    its global + step conditions, on representative nodes ``master`` (n,)) and per condition a
+    function t -> its (k,) values in mm; raises
+    :class:`SolverError` (``where="bcs"``) when two conditions constrain one dof."""
+    step = model.steps[index]
+    owner: dict[int, str] = {}
+    dofs_all, values = [], []
+    for c in model.constraints + step.constraints:
+        nodes = model.node_set(c.node_set)
+        reps, first = np.unique(master[nodes], return_index=True)
+        node_dofs = 3 * reps[:, None] + np.arange(3)  # (k, 3)
+        label = f"the {_KIND[type(c)]} condition on {c.node_set!r}"
+        if isinstance(c, RotationBC):
+            dofs = node_dofs.ravel()
+            values.append(_rotation_values(model.mesh.nodes[nodes[first]], c, model.curve(c.curve)))
+        else:
+            dofs = node_dofs[:, list(c.dofs)].ravel()
+            amount = 0.0 if isinstance(c, FixedBC) else c.value
+            curve = model.curve(c.curve if isinstance(c, DisplacementBC) else None)
+            values.append(lambda t, n=len(dofs), a=amount, g=curve: np.full(n, a * g(t)))
+        try:
+            check_disjoint(owner, dofs, label)
+        except SolverError as exc:
+            raise SolverError(f"step {index + 1} ({step.name!r}): {exc.message}",
+                              where="bcs") from None
+        dofs_all.append(dofs)
+    constrained = np.concatenate(dofs_all) if dofs_all else np.zeros(0, np.int64)
+    return constrained, values
+
+
+_KIND = {FixedBC: "fixed", DisplacementBC: "displacement", RotationBC: "rotation"}
+
+
+def _rotation_values(X: np.ndarray, bc: RotationBC, curve) -> callable:
+    """t -> (3k,) displacement of the rotated nodes ``X`` (k, 3) at θ = angle · curve(t)."""
+    def values(t: float) -> np.ndarray:
+        theta = np.deg2rad(bc.angle * curve(t))
+        return rotation_displacement(X, bc.point, bc.axis, theta).ravel()  # (3k,)
+    return values

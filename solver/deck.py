@@ -21,7 +21,8 @@ from myomesh.configio import Section
 from myomesh.errors import ConfigError, InputError, SolverError
 from myomesh.mesh import Mesh
 from myomesh.meshfile import read_mesh
-from myomesh.solver.model import Model, SolverOptions
+from myomesh.solver.definitions import SolverOptions
+from myomesh.solver.model import Model
 
 VERSION = 1
 BC_TYPES = ("fixed", "displacement", "rotation")

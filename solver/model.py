@@ -34,112 +34,18 @@ Joints (the paper's cylindrical joint, "two 3D elements connected by two nodes")
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field
 
 import numpy as np
 
 from myomesh.errors import SolverError
 from myomesh.mesh import Mesh
+from myomesh.solver.constraints import merge_groups, step_constraints
+from myomesh.solver.definitions import (Block, DisplacementBC, FixedBC, NodalLoad,
+                                        ReactionOutput, RotationBC, SolverOptions, Springs, Step)
 from myomesh.solver.loadcurves import LoadCurve
 
 DOF_NAMES = "xyz"
 FORMULATIONS = ("fbar", "standard")
-
-
-@dataclass
-class Block:
-    """Elements of one hex set or truss set with one material. ``activation``: curve name."""
-
-    name: str
-    material: str
-    kind: str                       # "hex" | "truss"
-    cells: np.ndarray               # (E,) element ids into mesh.hexes or mesh.trusses
-    formulation: str = "fbar"
-    activation: str | None = None
-    fraction_columns: list[int] | None = None   # mesh fraction columns in material type order
-
-
-@dataclass
-class FixedBC:
-    node_set: str
-    dofs: tuple[int, ...]
-
-
-@dataclass
-class DisplacementBC:
-    """u_dof = value · curve(t) mm on each node of the set."""
-
-    node_set: str
-    dofs: tuple[int, ...]
-    value: float
-    curve: str | None
-
-
-@dataclass
-class RotationBC:
-    """u = R(θ)(X − p) + p − X with θ = angle · curve(t), angle in degrees."""
-
-    node_set: str
-    point: np.ndarray               # (3,) mm
-    axis: np.ndarray                # (3,) unit
-    angle: float                    # degrees
-    curve: str | None
-
-
-@dataclass
-class NodalLoad:
-    """Force value · curve(t) N on each node of the set (dead load)."""
-
-    node_set: str
-    force: np.ndarray               # (3,) N per node
-    curve: str | None
-
-
-@dataclass
-class Springs:
-    """Linear axial springs ``pairs`` (E, 2) node ids, ``stiffness`` (E,) N/mm. Ground springs
-    have their second end at a fixed ``anchors`` (E, 3) point instead of a node."""
-
-    name: str
-    pairs: np.ndarray
-    stiffness: np.ndarray
-    anchors: np.ndarray | None = None
-
-
-@dataclass
-class ReactionOutput:
-    """Report the reaction of ``node_set``; moments about ``point`` and, if given, ``axis``."""
-
-    node_set: str
-    point: np.ndarray               # (3,) mm
-    axis: np.ndarray | None         # (3,) unit
-
-
-@dataclass
-class SolverOptions:
-    """Newton and time-step controls (see docs/deck.md, "steps[].solver")."""
-
-    max_iterations: int = 15
-    rtol: float = 1e-6              # ‖R‖ ≤ rtol ‖R_0‖
-    etol: float = 1e-8              # |Δu_k · R_k| ≤ etol |Δu_0 · R_0|
-    opt_iterations: int = 6         # grow dt after an increment that took at most this many
-    growth: float = 1.5
-    cutback: float = 0.5
-    linear: str = "auto"            # solver.linalg.solve_linear method
-    line_search: bool = False       # FEBio-style secant line search on the energy
-
-
-@dataclass
-class Step:
-    name: str
-    t_end: float                    # s, absolute
-    dt: float                       # s, initial increment
-    min_dt: float
-    max_dt: float
-    output_every: int = 1           # write a VTU every N increments (0: step end only)
-    options: SolverOptions = field(default_factory=SolverOptions)
-    constraints: list = field(default_factory=list)
-    loads: list = field(default_factory=list)
 
 
 class Model:
@@ -206,8 +112,8 @@ class Model:
             points, interpolation, error=lambda m: SolverError(m, where="points"))
 
     def add_material(self, name: str, type: str, params: dict) -> None:
-        """``type`` is a registered material name (solver.materials.base.material_names())."""
-        from myomesh.solver.materials.base import make_material, material_names
+        """``type`` is a registered material name (solver.materials.registry.material_names())."""
+        from myomesh.solver.materials.registry import make_material, material_names
         if type not in material_names():
             raise SolverError(f"unknown material type {type!r} (known: "
                               f"{', '.join(sorted(material_names()))})", where="type")
@@ -434,8 +340,6 @@ class Model:
             raise SolverError("the model has no element blocks", where="blocks")
         if not self.steps:
             raise SolverError("the model has no steps", where="steps")
-        from myomesh.solver.constraints import merge_groups
-        from myomesh.solver.system import step_constraints
         master = merge_groups(self.mesh.n_nodes, self.merged_pairs)
         for index in range(len(self.steps)):
             step_constraints(self, index, master)

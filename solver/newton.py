@@ -59,7 +59,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from myomesh.errors import ConvergenceError, MyomeshError
-from myomesh.solver.model import SolverOptions, Step
+from myomesh.solver.definitions import SolverOptions, Step
 
 DIVERGENCE_FACTOR = 1e6
 ROUNDOFF = 1e-12

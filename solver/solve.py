@@ -25,7 +25,8 @@ from pathlib import Path
 import numpy as np
 
 from myomesh.errors import MyomeshError, SolverError
-from myomesh.solver.model import Model, RotationBC
+from myomesh.solver.definitions import RotationBC
+from myomesh.solver.model import Model
 from myomesh.solver.newton import StepContext, run_step
 from myomesh.solver.results import ResultsWriter
 from myomesh.solver.system import System

@@ -19,8 +19,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from myomesh.errors import SolverError
-from myomesh.solver.constraints import DofMap, check_disjoint, merge_groups, rotation_displacement
-from myomesh.solver.model import DisplacementBC, FixedBC, Model, RotationBC
+from myomesh.solver.constraints import DofMap, merge_groups, step_constraints
+from myomesh.solver.model import Model
 from myomesh.solver.newton import Worst
 
 
@@ -140,44 +140,3 @@ class System:
         kind = {"hex": "hex", "truss": "truss", "spring": "spring"}[info.kind]
         return (f"{kind} {int(info.cells[worst.element])} of block {info.name!r} "
                 f"(min det F = {worst.det_f:.3g})")
-
-
-def step_constraints(model: Model, index: int, master: np.ndarray) -> tuple[np.ndarray, list]:
-    """Constrained dof ids (c,) of step ``index`` (global + step conditions, on representative
-    nodes ``master``) and per condition a function t -> its (k,) values; raises
-    :class:`SolverError` (``where="bcs"``) when two conditions constrain one dof."""
-    step = model.steps[index]
-    owner: dict[int, str] = {}
-    dofs_all, values = [], []
-    for c in model.constraints + step.constraints:
-        nodes = model.node_set(c.node_set)
-        reps, first = np.unique(master[nodes], return_index=True)
-        node_dofs = 3 * reps[:, None] + np.arange(3)  # (k, 3)
-        label = f"the {_KIND[type(c)]} condition on {c.node_set!r}"
-        if isinstance(c, RotationBC):
-            dofs = node_dofs.ravel()
-            values.append(_rotation_values(model.mesh.nodes[nodes[first]], c, model.curve(c.curve)))
-        else:
-            dofs = node_dofs[:, list(c.dofs)].ravel()
-            amount = 0.0 if isinstance(c, FixedBC) else c.value
-            curve = model.curve(c.curve if isinstance(c, DisplacementBC) else None)
-            values.append(lambda t, n=len(dofs), a=amount, g=curve: np.full(n, a * g(t)))
-        try:
-            check_disjoint(owner, dofs, label)
-        except SolverError as exc:
-            raise SolverError(f"step {index + 1} ({step.name!r}): {exc.message}",
-                              where="bcs") from None
-        dofs_all.append(dofs)
-    constrained = np.concatenate(dofs_all) if dofs_all else np.zeros(0, np.int64)
-    return constrained, values
-
-
-_KIND = {FixedBC: "fixed", DisplacementBC: "displacement", RotationBC: "rotation"}
-
-
-def _rotation_values(X: np.ndarray, bc: RotationBC, curve) -> callable:
-    """t -> (3k,) displacement of the rotated nodes ``X`` (k, 3) at θ = angle · curve(t)."""
-    def values(t: float) -> np.ndarray:
-        theta = np.deg2rad(bc.angle * curve(t))
-        return rotation_displacement(X, bc.point, bc.axis, theta).ravel()  # (3k,)
-    return values

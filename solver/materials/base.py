@@ -1,9 +1,8 @@
-"""Material parameter declarations, the material registry, and the point context.
+"""The material base class, its parameter declarations, and the point context.
 
-Materials are registered by name, FEBio style: each class declares its parameters as
-:class:`Param` (name, unit, default, bounds, doc), and :func:`make_material` validates a deck's
-values against those declarations, so the deck maps a name to a class and every bad value is
-reported with the deck path, the parameter and its unit.
+Each material class declares its parameters as :class:`Param` (name, unit, default, bounds,
+doc); :mod:`solver.materials.registry` maps deck names to the classes and validates a deck's
+values against those declarations.
 
 Two kinds of material exist:
 
@@ -23,7 +22,6 @@ from typing import Any, Callable, ClassVar
 
 import numpy as np
 
-from myomesh.configio import check_number
 
 ErrorFactory = Callable[[str], Exception]
 
@@ -91,70 +89,3 @@ class Material:
     def __repr__(self) -> str:
         args = ", ".join(f"{k}={v!r}" for k, v in self.values.items() if v is not None)
         return f"{type(self).__name__}({args})"
-
-
-_REGISTRY: dict[str, type[Material]] = {}
-
-
-def register(cls: type[Material]) -> type[Material]:
-    """Class decorator adding ``cls`` to the registry under ``cls.name``."""
-    if cls.kind not in ("solid", "truss"):
-        raise ValueError(f"material {cls.name!r}: kind must be 'solid' or 'truss'")
-    if cls.name in _REGISTRY and _REGISTRY[cls.name] is not cls:
-        raise ValueError(f"material name {cls.name!r} registered twice")
-    _REGISTRY[cls.name] = cls
-    return cls
-
-
-def _load_builtin() -> None:
-    # Importing the modules registers their classes; done lazily to avoid import cycles.
-    from myomesh.solver.materials import elastic, muscle, tendon, tendon_solid  # noqa: F401
-
-
-def material_names(kind: str | None = None) -> list[str]:
-    """Registered material names, optionally only those of ``kind`` ("solid" or "truss")."""
-    _load_builtin()
-    return sorted(n for n, c in _REGISTRY.items() if kind is None or c.kind == kind)
-
-
-def material_class(name: str) -> type[Material]:
-    _load_builtin()
-    return _REGISTRY[name]
-
-
-def make_material(name: str, values: dict[str, Any], error: ErrorFactory) -> Material:
-    """Validate ``values`` against the declared parameters of material ``name``; build it.
-
-    ``error`` turns a message into the exception to raise (``Section.error_at(key)``), so that
-    messages name the deck path; each message also names the parameter and its unit.
-    """
-    _load_builtin()
-    if name not in _REGISTRY:
-        raise error(f"unknown material {name!r}; known materials: {', '.join(material_names())}")
-    cls = _REGISTRY[name]
-    if not isinstance(values, dict):
-        raise error(f"material {name!r}: parameters must be a mapping, found "
-                    f"{type(values).__name__}")
-    declared = {p.name: p for p in cls.params}
-    unknown = sorted(set(values) - set(declared))
-    if unknown:
-        raise error(f"material {name!r}: unknown parameter {unknown[0]!r} (parameters: "
-                    f"{', '.join(declared)})")
-    checked: dict[str, Any] = {}
-    for p in cls.params:
-        value = values.get(p.name)
-        if value is None:
-            if p.default is None and not p.optional:
-                raise error(f"material {name!r}: parameter {p.name!r} ({p.unit}) is required")
-            checked[p.name] = p.default
-            continue
-        if p.kind == "list":
-            if not isinstance(value, list) or not value:
-                raise error(f"material {name!r}: parameter {p.name!r} must be a non-empty list")
-            checked[p.name] = value
-            continue
-        checked[p.name] = check_number(
-            value, lambda msg, p=p: error(f"material {name!r}: {p.name} ({p.unit}): {msg}"),
-            positive=p.positive, minimum=p.minimum, maximum=p.maximum)
-    cls.check(checked, lambda msg: error(f"material {name!r}: {msg}"))
-    return cls(**checked)

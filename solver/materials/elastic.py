@@ -26,7 +26,7 @@ import numpy as np
 from numba import njit, prange
 
 from myomesh.solver.kinematics import det3, inv3
-from myomesh.solver.materials.base import ErrorFactory, Material, Param, PointContext, register
+from myomesh.solver.materials.base import ErrorFactory, Material, Param, PointContext
 
 ELASTIC_PARAMS = (
     Param("E", "MPa", "Young's modulus (give E and nu, or mu and kappa)", positive=True,
@@ -202,7 +202,6 @@ class IsotropicElastic(Material):
         return self.lam, self.mu
 
 
-@register
 class NeoHookean(IsotropicElastic):
     """Compressible neo-Hookean, ``Psi = mu/2 (I1-3) - mu ln J + lambda/2 (ln J)^2``."""
 
@@ -211,7 +210,6 @@ class NeoHookean(IsotropicElastic):
     point_law = NEO_HOOKEAN
 
 
-@register
 class StVenantKirchhoff(IsotropicElastic):
     """St Venant-Kirchhoff, ``S = lambda tr(E) I + 2 mu E`` (the paper's C^E)."""
 

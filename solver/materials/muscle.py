@@ -60,11 +60,11 @@ import numpy as np
 from myomesh.configio import Section
 from myomesh.errors import ConfigError, SolverError
 from myomesh.solver.fiber_history import read_fibre_type as read_fibre_type_entry, read_gordon
-from myomesh.solver.materials.base import ErrorFactory, Material, Param, PointContext, register
-from myomesh.solver.materials.muscle_matrix import (add_fibre_stress, fibre_stretch, matrix_response,
-                                            reference_fibre)
-from myomesh.solver.materials.hill import (DEFAULT_GORDON, HillMuscle, hill_update, total_fibre_stress,
-                                   total_fibre_tangent)
+from myomesh.solver.materials.base import ErrorFactory, Material, Param, PointContext
+from myomesh.solver.materials.muscle_matrix import (add_fibre_stress, fibre_stretch,
+                                                    matrix_response, reference_fibre)
+from myomesh.solver.materials.hill import (DEFAULT_GORDON, HillMuscle, hill_update,
+                                           total_fibre_stress, total_fibre_tangent)
 
 HILL_PARAMS = (
     Param("phi", "1", "active volume fraction phi (eq. 10)", minimum=0.0, maximum=1.0),
@@ -186,7 +186,6 @@ def passive_tension(lam_f: np.ndarray, prestretch: float, stress: float, shape: 
         np.where(pulled, stress * prestretch * df, 0.0)
 
 
-@register
 class HillMuscleSolid(HillMaterial):
     """3-D Hill muscle: the 1-D law along a0 plus a shear-and-volume connective matrix."""
 
@@ -254,7 +253,6 @@ class HillMuscleSolid(HillMaterial):
         return out
 
 
-@register
 class HillTruss(HillMaterial):
     """1-D Hill truss: eq. (10) in 1-D on the same law as ``myomesh fiber``."""
 

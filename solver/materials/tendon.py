@@ -20,10 +20,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from myomesh.solver.materials.base import Material, Param, PointContext, register
+from myomesh.solver.materials.base import Material, Param, PointContext
 
 
-@register
 class TendonLinear(Material):
     """``P = E (lam - 1)``."""
 
@@ -38,7 +37,6 @@ class TendonLinear(Material):
         return E * (lam - 1.0), np.full(lam.shape, E), {}
 
 
-@register
 class TendonToe(Material):
     """Thelen (2003) exponential toe region, linear above ``toe_strain``, slack below 0."""
 

@@ -24,12 +24,11 @@ from typing import Any
 
 import numpy as np
 
-from myomesh.solver.materials.base import Material, Param, PointContext, register
-from myomesh.solver.materials.muscle_matrix import (add_fibre_stress, fibre_stretch, matrix_response,
-                                            reference_fibre)
+from myomesh.solver.materials.base import Material, Param, PointContext
+from myomesh.solver.materials.muscle_matrix import (add_fibre_stress, fibre_stretch,
+                                                    matrix_response, reference_fibre)
 
 
-@register
 class TendonSolid(Material):
     """Linear tendon along a0 plus the muscle matrix across it."""
 

@@ -13,7 +13,7 @@ from myomesh.solver.amg import ReusableAMG
 from myomesh.solver.assembly import Assembler
 from myomesh.solver.elements.hex8 import Hex8Block
 from myomesh.solver.linalg import rigid_body_modes
-from myomesh.solver.materials.base import make_material
+from myomesh.solver.materials.registry import make_material
 
 
 def clamped_tangents(n=(10, 9, 8)):

@@ -11,7 +11,7 @@ from myomesh.solver.assembly import Assembler
 from myomesh.solver.elements.hex8 import Hex8Block
 from myomesh.solver.elements.spring import SpringBlock
 from myomesh.solver.elements.truss2 import Truss2Block
-from myomesh.solver.materials.base import make_material
+from myomesh.solver.materials.registry import make_material
 
 
 def mixed_model():

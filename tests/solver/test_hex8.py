@@ -13,7 +13,7 @@ from myomesh.solver.assembly import Assembler
 from myomesh.solver.elements.hex8 import Hex8Block
 from myomesh.solver.kinematics import (DN_GAUSS, GAUSS_POINTS, GAUSS_WEIGHTS, NODE_SIGNS,
                                reference_gradients, shape_functions, shape_gradients)
-from myomesh.solver.materials.base import make_material
+from myomesh.solver.materials.registry import make_material
 
 
 def material(name="neo_hookean", **values):

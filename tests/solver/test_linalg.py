@@ -10,7 +10,7 @@ from myomesh.errors import ConfigError, SolverError
 from myomesh.solver import linalg
 from myomesh.solver.assembly import Assembler
 from myomesh.solver.elements.hex8 import Hex8Block
-from myomesh.solver.materials.base import make_material
+from myomesh.solver.materials.registry import make_material
 
 
 def elastic_system(n=(6, 5, 4)):

@@ -9,8 +9,9 @@ from scipy.optimize import brentq
 from elements_helpers import UNIT_CUBE, newton_solve
 from myomesh.errors import ConfigError
 from myomesh.solver.elements.hex8 import Hex8Block
-from myomesh.solver.materials.base import PointContext, make_material, material_names
+from myomesh.solver.materials.base import PointContext
 from myomesh.solver.materials.elastic import lame_parameters
+from myomesh.solver.materials.registry import make_material, material_names
 
 ERR = ConfigError
 

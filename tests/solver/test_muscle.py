@@ -9,9 +9,10 @@ import pytest
 from elements_helpers import UNIT_CUBE, distorted_hex, fd_tangent, newton_solve
 from myomesh.errors import ConfigError, SolverError
 from myomesh.solver.elements.hex8 import Hex8Block
-from myomesh.solver.materials.base import PointContext, make_material
+from myomesh.solver.materials.base import PointContext
 from myomesh.solver.materials.hill import hill_update
 from myomesh.solver.materials.muscle_matrix import matrix_response
+from myomesh.solver.materials.registry import make_material
 
 FIBRE_TYPES = [{"name": "slow", "library": "type_I", "fraction": 0.6},
                {"name": "fast", "library": "type_IIx", "fraction": 0.4}]

@@ -11,7 +11,7 @@ from myomesh.errors import ConfigError, SolverError
 from myomesh.pipelines.cli import main as cli_main
 from myomesh.solver.elements.spring import SpringBlock
 from myomesh.solver.elements.truss2 import Truss2Block
-from myomesh.solver.materials.base import make_material
+from myomesh.solver.materials.registry import make_material
 
 X2 = np.array([[0.0, 0.0, 0.0], [3.0, 4.0, 0.0]])                        # L = 5 mm
 

@@ -1,0 +1,109 @@
+"""What a :class:`solver.model.Model` holds: element blocks, boundary conditions, loads,
+springs, reaction outputs and steps with their Newton controls.
+
+Plain records with units in their comments; :mod:`solver.model` validates them against the
+mesh when they are added, :mod:`solver.system` and :mod:`solver.newton` read them. This module
+imports no other solver module, so each of those can import it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass
+class Block:
+    """Elements of one hex set or truss set with one material. ``activation``: curve name."""
+
+    name: str
+    material: str
+    kind: str                       # "hex" | "truss"
+    cells: np.ndarray               # (E,) element ids into mesh.hexes or mesh.trusses
+    formulation: str = "fbar"
+    activation: str | None = None
+    fraction_columns: list[int] | None = None   # mesh fraction columns in material type order
+
+
+@dataclass
+class FixedBC:
+    node_set: str
+    dofs: tuple[int, ...]
+
+
+@dataclass
+class DisplacementBC:
+    """u_dof = value · curve(t) mm on each node of the set."""
+
+    node_set: str
+    dofs: tuple[int, ...]
+    value: float
+    curve: str | None
+
+
+@dataclass
+class RotationBC:
+    """u = R(θ)(X − p) + p − X with θ = angle · curve(t), angle in degrees."""
+
+    node_set: str
+    point: np.ndarray               # (3,) mm
+    axis: np.ndarray                # (3,) unit
+    angle: float                    # degrees
+    curve: str | None
+
+
+@dataclass
+class NodalLoad:
+    """Force value · curve(t) N on each node of the set (dead load)."""
+
+    node_set: str
+    force: np.ndarray               # (3,) N per node
+    curve: str | None
+
+
+@dataclass
+class Springs:
+    """Linear axial springs ``pairs`` (E, 2) node ids, ``stiffness`` (E,) N/mm. Ground springs
+    have their second end at a fixed ``anchors`` (E, 3) point instead of a node."""
+
+    name: str
+    pairs: np.ndarray
+    stiffness: np.ndarray
+    anchors: np.ndarray | None = None
+
+
+@dataclass
+class ReactionOutput:
+    """Report the reaction of ``node_set``; moments about ``point`` and, if given, ``axis``."""
+
+    node_set: str
+    point: np.ndarray               # (3,) mm
+    axis: np.ndarray | None         # (3,) unit
+
+
+@dataclass
+class SolverOptions:
+    """Newton and time-step controls (see docs/deck.md, "steps[].solver")."""
+
+    max_iterations: int = 15
+    rtol: float = 1e-6              # ‖R‖ ≤ rtol ‖R_0‖
+    etol: float = 1e-8              # |Δu_k · R_k| ≤ etol |Δu_0 · R_0|
+    opt_iterations: int = 6         # grow dt after an increment that took at most this many
+    growth: float = 1.5
+    cutback: float = 0.5
+    linear: str = "auto"            # solver.linalg.solve_linear method
+    line_search: bool = False       # FEBio-style secant line search on the energy
+
+
+@dataclass
+class Step:
+    name: str
+    t_end: float                    # s, absolute
+    dt: float                       # s, initial increment
+    min_dt: float
+    max_dt: float
+    output_every: int = 1           # write a VTU every N increments (0: step end only)
+    options: SolverOptions = field(default_factory=SolverOptions)
+    constraints: list = field(default_factory=list)
+    loads: list = field(default_factory=list)
