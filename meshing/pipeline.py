@@ -37,7 +37,7 @@ from myomesh.meshing.tendons import add_trusses, attachment_candidates, line_of_
     tendon_trusses
 from myomesh.configio import Section
 from myomesh.errors import ConfigError, MeshingError
-from myomesh.mesh import Mesh
+from myomesh.mesh import Mesh, submesh
 
 FIBRE_METHODS = ("laplace", "principal_axis")
 FRACTION_RULES = ("uniform", "depth", "proximal_distal", "image")
@@ -453,30 +453,9 @@ def _line_muscle(mesh, muscle: _Muscle, ends):
 def drop_hexes(mesh: Mesh, hex_ids: np.ndarray, set_names=()) -> Mesh:
     """``mesh`` without the hexes ``hex_ids`` and the hex sets ``set_names``; nodes no hex or
     truss uses are dropped and every id renumbered (node sets keep their surviving nodes)."""
-    keep_hex = np.ones(mesh.n_hexes, dtype=bool)
-    keep_hex[np.asarray(hex_ids, dtype=np.int64)] = False
-    used = np.zeros(mesh.n_nodes, dtype=bool)
-    used[mesh.hexes[keep_hex].ravel()] = True
-    used[mesh.trusses.ravel()] = True
-    node_map = np.cumsum(used) - 1                                   # (n,) old -> new
-    hex_map = np.cumsum(keep_hex) - 1                                # (m,) old -> new
-    node_sets = {}
-    for name, ids in mesh.node_sets.items():
-        ids = np.asarray(ids, dtype=np.int64)
-        ids = ids[used[ids]]
-        if ids.size:
-            node_sets[name] = node_map[ids]
-    hex_sets = {}
-    for name, ids in mesh.hex_sets.items():
-        ids = np.asarray(ids, dtype=np.int64)
-        if name in set_names:
-            continue
-        hex_sets[name] = hex_map[ids[keep_hex[ids]]]
-    return Mesh(nodes=mesh.nodes[used], hexes=node_map[mesh.hexes[keep_hex]],
-                trusses=node_map[mesh.trusses],
-                hex_data={k: v[keep_hex] for k, v in mesh.hex_data.items()},
-                truss_data=dict(mesh.truss_data), node_sets=node_sets, hex_sets=hex_sets,
-                truss_sets=dict(mesh.truss_sets), fibre_types=mesh.fibre_types)
+    keep = np.setdiff1d(np.arange(mesh.n_hexes), np.asarray(hex_ids, dtype=np.int64))
+    return submesh(mesh, keep, np.arange(mesh.n_trusses),
+                   hex_sets=[k for k in mesh.hex_sets if k not in set_names])
 
 
 # --------------------------------------------------------------------------- writing

@@ -85,3 +85,41 @@ class Mesh:
                 raise MeshingError(f"hex_data['fractions'] has shape {frac.shape}, expected "
                                    f"({m}, {len(self.fibre_types)}) for fibre types "
                                    f"{self.fibre_types}")
+
+
+def submesh(mesh: Mesh, hex_ids: np.ndarray, truss_ids: np.ndarray,
+            node_sets: dict[str, np.ndarray] | None = None,
+            hex_sets: list[str] | None = None, truss_sets: list[str] | None = None) -> Mesh:
+    """The part of ``mesh`` made of the hexes ``hex_ids`` and trusses ``truss_ids`` (sorted
+    unique ids), with the nodes they use renumbered compactly in their old order.
+
+    Per-element fields are carried over. ``node_sets`` (old ids; default ``mesh.node_sets``)
+    keep their surviving nodes; a set left empty is dropped. ``hex_sets``/``truss_sets``
+    (default: all) keep their surviving elements."""
+    hex_ids = np.asarray(hex_ids, dtype=np.int64)
+    truss_ids = np.asarray(truss_ids, dtype=np.int64)
+    used = np.zeros(mesh.n_nodes, dtype=bool)
+    used[mesh.hexes[hex_ids].ravel()] = True
+    used[mesh.trusses[truss_ids].ravel()] = True
+    node_map = np.cumsum(used) - 1                                            # (n,) old -> new
+
+    def kept(ids: np.ndarray, keep: np.ndarray, new_ids: np.ndarray) -> np.ndarray:
+        ids = np.asarray(ids, dtype=np.int64)
+        return new_ids[ids[keep[ids]]]
+
+    keep_hex = np.zeros(mesh.n_hexes, dtype=bool)
+    keep_hex[hex_ids] = True
+    keep_truss = np.zeros(mesh.n_trusses, dtype=bool)
+    keep_truss[truss_ids] = True
+    node_sets = mesh.node_sets if node_sets is None else node_sets
+    nodes_kept = {k: kept(v, used, node_map) for k, v in node_sets.items()}
+    return Mesh(nodes=mesh.nodes[used], hexes=node_map[mesh.hexes[hex_ids]],
+                trusses=node_map[mesh.trusses[truss_ids]],
+                hex_data={k: v[hex_ids] for k, v in mesh.hex_data.items()},
+                truss_data={k: v[truss_ids] for k, v in mesh.truss_data.items()},
+                node_sets={k: v for k, v in nodes_kept.items() if v.size},
+                hex_sets={k: kept(mesh.hex_sets[k], keep_hex, np.cumsum(keep_hex) - 1)
+                          for k in (mesh.hex_sets if hex_sets is None else hex_sets)},
+                truss_sets={k: kept(mesh.truss_sets[k], keep_truss, np.cumsum(keep_truss) - 1)
+                            for k in (mesh.truss_sets if truss_sets is None else truss_sets)},
+                fibre_types=mesh.fibre_types)

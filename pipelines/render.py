@@ -13,9 +13,11 @@ Arrays: label/intensity volumes are indexed ``[i, j, k]`` (docs/conventions.md);
 
 from __future__ import annotations
 
+import base64
 import io
 import os
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -40,6 +42,19 @@ class Picture:
     title: str
     png: bytes
     renderer: str = "matplotlib"
+
+
+def embed(pic: Picture) -> dict:
+    """``pic`` as the report templates show it: name, title, renderer, base64 PNG ``b64``."""
+    return {"name": pic.name, "title": pic.title, "renderer": pic.renderer,
+            "b64": base64.b64encode(pic.png).decode()}
+
+
+def embed_folder(folder: Path, prefix: str = "") -> list[dict]:
+    """The PNGs ``folder/<prefix>*.png`` (sorted by name) as :func:`embed` gives them, titled
+    by their file names."""
+    return [embed(Picture(p.stem, p.stem.replace("_", " "), p.read_bytes(), ""))
+            for p in sorted(Path(folder).glob(f"{prefix}*.png"))]
 
 
 def png_bytes(fig) -> bytes:

@@ -3,13 +3,15 @@
 Each stage is a function ``stage(ctx) -> summary`` that reads only the folders of the stages it
 ``needs`` (``ctx.inputs[name]``) and writes only into ``ctx.work`` (a temporary folder that
 replaces ``OUT/stages/<name>`` when the stage succeeds). Its summary (a small JSON mapping)
-goes into its record and the manifest. The image and mesh stages are defined here; the model
-and solve stages (the elbow experiment) live in :mod:`pipelines.arm`, the report stage in
-:mod:`pipelines.report`.
+goes into its record and the manifest. The image and mesh stages are defined here and know no
+muscle or bone by name; the experiment chosen by the config (myomesh/pipelines/experiments)
+gives the meshing config, and its hooks are the model and solve stages and the experiment's
+part of the report stage (:mod:`myomesh.pipelines.report`).
 
 Stage files (all inside ``OUT/stages/<stage>/``):
 
-- ingest: ``volume.nii.gz``, ``landmarks.json`` ({name: [x, y, z]} LPS mm), ``ingest.json``;
+- ingest: ``volume.nii.gz``, ``landmarks.json`` ({name: [x, y, z]} LPS mm), ``ingest.json``
+  (for the phantom with its parameters under ``phantom``, among them the imaged elbow angle);
   for the phantom also ``truth.nii.gz`` (ground truth). Label maps carry their table in the
   ``<stem>.labels.yaml`` sidecar of imaging.io.write_labelmap.
 - segment: ``segmented.nii.gz`` (the segmenter's output), ``labels.nii.gz`` (the map the mesh
@@ -18,6 +20,9 @@ Stage files (all inside ``OUT/stages/<stage>/``):
 - mesh: meshing.pipeline.write_bundle's folder: ``mesh.vtu`` (myomesh VTU convention),
   ``surfaces/<label>.stl``, ``quality.json``, ``mesh_report.json``.
 - qa: ``qa.json`` (quality pass/fail, volumes segmentation vs mesh), PNG pictures.
+- model, solve: whatever the experiment writes (the elbow: ``deck.yaml``, ``mesh.vtu``,
+  ``arm.json``; ``solver/``, ``torque_angle.csv``).
+- report: ``report.html``, ``report.json``.
 
 :func:`run_pipeline` walks the stages in order. A stage runs when it is forced (``force``, or
 at/after ``from_stage``) or when no valid cached output matches its key
@@ -28,55 +33,32 @@ at/after ``from_stage``) or when no valid cached output matches its key
 from __future__ import annotations
 
 import os
-import platform
 import sys
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
-from importlib import metadata
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
 from rich.console import Console
 
-import myomesh
 from myomesh.atomic import inside, write_json
 from myomesh.errors import InputError
 from myomesh.pipelines.cache import StageStore, code_digest, digest_json, digest_tree, exclusive
 from myomesh.pipelines.config import STAGES, StudyConfig, stage_parameters
-
-PHANTOM = "phantom"
-REFERENCE_DIR = Path(__file__).resolve().parents[1] / "data" / "reference"   # experimental data
-
-
-@dataclass
-class StageContext:
-    """What a stage function sees: its output folder, its upstream folders, the config."""
-
-    name: str
-    work: Path
-    inputs: dict[str, Path]
-    config: StudyConfig
-    source: str
-    console: Console
-
-    def output(self, name: str) -> Path:
-        """A path for ``name`` inside this stage's folder (refuses escapes)."""
-        path = inside(self.work, name)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        return path
+from myomesh.pipelines.context import PHANTOM, StageContext, read_json, versions
 
 
 @dataclass(frozen=True)
 class StageSpec:
-    """A stage: its function, the stages it reads, the modules whose source it depends on,
-    and data folders shipped with myomesh that it reads (hashed into its key too)."""
+    """A stage: its function, the stages it reads, the modules whose source it depends on
+    (hashed into its key, with the experiment's own module where ``experiment`` is set)."""
 
     name: str
     func: Callable[[StageContext], dict]
     needs: tuple[str, ...]
     code: tuple[str, ...]
-    data: tuple[Path, ...] = ()
+    experiment: bool = False
 
 
 @dataclass
@@ -98,31 +80,35 @@ class RunSummary:
 
 
 def _stage(name: str) -> Callable[[StageContext], dict]:
-    """The stage function, imported on first use (keeps ``myomesh --help`` fast)."""
+    """The stage function: a core stage of this module, the experiment's hook, or the report
+    (imported on first use, which keeps ``myomesh --help`` fast)."""
     def call(ctx: StageContext) -> dict:
         if name in ("model", "solve"):
-            from myomesh.pipelines import arm as module
-        elif name == "report":
-            from myomesh.pipelines import report as module
-        else:
-            module = sys.modules[__name__]
-        return getattr(module, f"{name}_stage")(ctx)
+            return getattr(ctx.config.experiment.plugin(), name)(ctx)
+        if name == "report":
+            from myomesh.pipelines.report import report_stage
+            return report_stage(ctx, ctx.config.experiment.plugin())
+        return getattr(sys.modules[__name__], f"{name}_stage")(ctx)
     call.__name__ = f"{name}_stage"
     return call
 
 
-_CORE = ("myomesh", "myomesh.pipelines.config", "myomesh.pipelines.stages")
+_CORE = ("myomesh", "myomesh.pipelines.config", "myomesh.pipelines.context",
+         "myomesh.pipelines.experiments", "myomesh.pipelines.stages")
 SPECS: tuple[StageSpec, ...] = (
     StageSpec("ingest", _stage("ingest"), (), _CORE + ("myomesh.imaging",)),
     StageSpec("segment", _stage("segment"), ("ingest",), _CORE + ("myomesh.imaging",)),
-    StageSpec("mesh", _stage("mesh"), ("segment", "ingest"), _CORE + ("myomesh.meshing", "myomesh.imaging")),
+    StageSpec("mesh", _stage("mesh"), ("segment", "ingest"),
+              _CORE + ("myomesh.meshing", "myomesh.imaging"), experiment=True),
     StageSpec("qa", _stage("qa"), ("mesh", "segment", "ingest"),
               _CORE + ("myomesh.meshing.quality", "myomesh.pipelines.render")),
-    StageSpec("model", _stage("model"), ("mesh", "ingest"), _CORE + ("myomesh.pipelines.arm", "myomesh.solver")),
-    StageSpec("solve", _stage("solve"), ("model",), _CORE + ("myomesh.pipelines.arm", "myomesh.solver")),
+    StageSpec("model", _stage("model"), ("mesh", "ingest"), _CORE + ("myomesh.solver",),
+              experiment=True),
+    StageSpec("solve", _stage("solve"), ("model",), _CORE + ("myomesh.solver",),
+              experiment=True),
     StageSpec("report", _stage("report"), ("ingest", "segment", "mesh", "qa", "model", "solve"),
-              _CORE + ("myomesh.pipelines.report", "myomesh.pipelines.render", "myomesh.pipelines.templates"),
-              (REFERENCE_DIR,)),
+              _CORE + ("myomesh.pipelines.report", "myomesh.pipelines.render",
+                       "myomesh.pipelines.templates"), experiment=True),
 )
 assert tuple(s.name for s in SPECS) == STAGES
 
@@ -138,10 +124,9 @@ def stage_key(spec: StageSpec, cfg: StudyConfig, upstream: dict[str, dict],
     return digest_json({
         "stage": spec.name,
         "params": stage_parameters(cfg, spec.name),
-        "code": code_digest(spec.code),
+        "code": code_digest(spec.code + ((cfg.experiment.module,) if spec.experiment else ())),
         "needs": {n: upstream[n]["outputs_digest"] for n in spec.needs},
         "input": source_hash if spec.name == "ingest" else None,
-        "data": {p.name: digest_tree(p) for p in spec.data if p.exists()},
     })
 
 
@@ -216,19 +201,6 @@ def run_pipeline(source: str | os.PathLike, out_dir: str | os.PathLike, cfg: Stu
     return summary
 
 
-def versions() -> dict[str, str]:
-    """Versions of Python, the platform and the libraries whose results the stages depend on."""
-    out = {"myomesh": myomesh.__version__, "python": sys.version.split()[0],
-           "platform": platform.platform()}
-    for dist in ("numpy", "scipy", "SimpleITK", "scikit-image", "meshio", "vtk", "pyvista",
-                 "matplotlib", "jinja2", "snakemake"):
-        try:
-            out[dist] = metadata.version(dist)
-        except metadata.PackageNotFoundError:
-            out[dist] = "not installed"
-    return out
-
-
 def write_manifest(out_dir: Path, source: str, cfg: StudyConfig, summary: RunSummary,
                    seconds: float) -> Path:
     """``OUT/manifest.json``: input, config, versions, and per stage key/status/timing/files."""
@@ -243,11 +215,6 @@ def write_manifest(out_dir: Path, source: str, cfg: StudyConfig, summary: RunSum
 
 
 # -- stage files -------------------------------------------------------------------------------
-
-def read_json(path: Path) -> dict:
-    import json
-    return json.loads(Path(path).read_text(encoding="utf-8"))
-
 
 def read_landmarks(path: str | os.PathLike) -> dict[str, list[float]]:
     """Landmarks (world LPS mm) from ``{name: [x, y, z]}`` JSON or a 3D Slicer markups file
@@ -324,7 +291,7 @@ def ingest_stage(ctx: StageContext) -> dict:
     summary = {"input": ctx.source, **volume_summary(volume),
                "landmarks": sorted(landmarks), "landmark_source": landmark_source,
                "ground_truth": ctx.source == PHANTOM,
-               "elbow_angle_deg": cfg.phantom.elbow_angle_deg if ctx.source == PHANTOM else 0.0}
+               "phantom": asdict(cfg.phantom) if ctx.source == PHANTOM else None}
     write_json(ctx.output("ingest.json"), summary)
     return summary
 
@@ -370,45 +337,12 @@ def segment_stage(ctx: StageContext) -> dict:
     return result
 
 
-# Fibre types of the biceps, in the column order of the mesh's fractions and of the solver's
-# Hill material (solver/materials/fibre_library.py names). Type I share: 42.3 % superficial,
-# 50.5 % deep (Johnson, Polgar, Weightman & Appleton 1973, J Neurol Sci 18:111-129); the rest
-# is taken as type IIa (the fast types are not split further here).
-FIBRE_TYPES = ("type_I", "type_IIa")
-BICEPS_FIBRE_TYPES = {"superficial": [0.423, 0.577], "deep": [0.505, 0.495]}
-
-
-def mesh_options(cfg: StudyConfig, landmarks: dict) -> dict:
-    """The meshing config (docs/mesh_config.md) of the arm: humerus, radius, ulna as bones; the
-    biceps as a Laplace-fibred solid from the landmark ``biceps_origin`` (origin; with
-    ``biceps_short_head_origin`` too where the landmarks have it: the fibres of both heads then
-    start at their own ends) to the landmark
-    ``biceps_musculotendinous_junction`` (insertion), with a distal tendon to the radius near
-    the landmark ``biceps_insertion`` (the radial tuberosity) for ``hex3d`` (the model stage
-    adds the proximal tendon, to the scapula outside the image: pipelines/arm.py);
-    (the 1-D muscle of ``truss1d`` is built by the model stage from these hexes' volume).
-    Landmark regions have a radius of 2.5 elements, so they hold nodes at any element size.
-    ``mesh.options`` is merged over it."""
-    reach = 2.5 * cfg.mesh.element_size_mm
-    heads = ["biceps_origin"] + (["biceps_short_head_origin"]
-                                 if "biceps_short_head_origin" in landmarks else [])
-    origin = [{"landmark": name, "radius_mm": reach} for name in heads]
-    biceps: dict = {"model": "solid",
-                    "fibres": {"method": "laplace", "fallback": "principal_axis",
-                               "origin": origin,
-                               "insertion": {"landmark": "biceps_musculotendinous_junction",
-                                             "radius_mm": reach}},
-                    "fractions": {"rule": "depth", **BICEPS_FIBRE_TYPES}}
-    modulus = cfg.model.tendon.youngs_modulus_mpa
-    if cfg.model.muscle.kind == "hex3d":
-        biceps["tendons"] = [
-            {"name": "biceps_tendon_distal", "end": "insertion", "bone": "radius",
-             "attach": {"landmark": "biceps_insertion", "radius_mm": reach},
-             "modulus_mpa": modulus}]
-    base = {"element_size_mm": cfg.mesh.element_size_mm, "bones": ["humerus", "radius", "ulna"],
-            "fibre_types": list(FIBRE_TYPES), "muscles": {"biceps": biceps}, "surfaces": {"enabled": True, "format": "stl"},
-            "exports": ["vtu"], "picture": False}
-    return merge(base, cfg.mesh.options)
+def mesh_options(ctx: StageContext, labels, landmarks: dict) -> dict:
+    """The meshing config (docs/mesh_config.md): the experiment's for these labels and
+    landmarks, with the study's element size, and ``mesh.options`` merged over it."""
+    cfg = ctx.config
+    base = cfg.experiment.plugin().mesh_config(ctx, labels, landmarks)
+    return merge({**base, "element_size_mm": cfg.mesh.element_size_mm}, cfg.mesh.options)
 
 
 def merge(base: dict, override: dict) -> dict:
@@ -428,8 +362,9 @@ def mesh_stage(ctx: StageContext) -> dict:
     labels = read_labelmap(ctx.inputs["segment"] / "labels.nii.gz")
     landmarks = {k: np.asarray(v) for k, v in
                  read_json(ctx.inputs["ingest"] / "landmarks.json").items()}
-    where = f"{ctx.config.source or 'config'}: mesh (the arm's meshing config)"
-    bundle = mesh_from_labels(labels, Section(mesh_options(ctx.config, landmarks), where),
+    where = (f"{ctx.config.source or 'config'}: mesh (the {ctx.config.experiment.name} "
+             f"experiment's meshing config)")
+    bundle = mesh_from_labels(labels, Section(mesh_options(ctx, labels, landmarks), where),
                               landmarks,
                               progress=lambda step: ctx.console.print(f"[dim]    {step}[/]"))
     write_bundle(bundle, ctx.work)
@@ -503,8 +438,8 @@ def qa_stage(ctx: StageContext) -> dict:
             warnings.append(f"mesh volume of {e.name} is {mesh_ml:.1f} ml against "
                             f"{used_ml:.1f} ml segmented ({mesh_ml / used_ml - 1:+.0%})")
 
-    muscle = labels.mask(MUSCLE_LABEL) if MUSCLE_LABEL in {e.name for e in labels.table.entries} \
-        else labels.array > 0
+    muscle_ids = [e.id for e in labels.table.with_role("muscle")]
+    muscle = np.isin(labels.array, muscle_ids) if muscle_ids else labels.array > 0
     centre = np.argwhere(muscle).mean(axis=0) if muscle.any() else None
     pictures += render.slice_overlays(volume.array, labels.array, volume.geometry.spacing,
                                       labels.table, centre)
@@ -526,6 +461,5 @@ def qa_stage(ctx: StageContext) -> dict:
     return {"warnings": len(warnings), "quality_passed": all(q["passed"] for q in quality)}
 
 
-DICE_MIN = {"bone": 0.95, "muscle": 0.90}      # imaging acceptance (issue 4): bones, biceps
+DICE_MIN = {"bone": 0.95, "muscle": 0.90}      # imaging acceptance by label role
 MESH_VOLUME_TOL = 0.10                          # voxel hexes vs voxel count, 10 %
-MUSCLE_LABEL = "biceps"

@@ -1,4 +1,4 @@
-"""``myomesh config init PATH``: write the commented study-config template."""
+"""``myomesh config init PATH [--experiment NAME]``: write the commented study-config template."""
 
 from __future__ import annotations
 
@@ -6,7 +6,8 @@ from pathlib import Path
 
 from myomesh.atomic import write_text
 from myomesh.errors import InputError
-from myomesh.pipelines.config import TEMPLATE, load_config
+from myomesh.pipelines.config import load_config, template
+from myomesh.pipelines.experiments import DEFAULT
 
 NAME = "config"
 HELP = "study config helpers: 'init PATH' writes a commented template"
@@ -17,6 +18,9 @@ def add_arguments(parser) -> None:
     init = sub.add_parser("init", help="write the commented template to PATH")
     init.add_argument("path", help="the YAML file to write (refused if it exists)")
     init.add_argument("--force", action="store_true", help="overwrite an existing file")
+    init.add_argument("--experiment", default=DEFAULT,
+                      help=f"the experiment whose section to write (default {DEFAULT}; "
+                           "myomesh experiments lists them)")
 
 
 def run(args) -> int:
@@ -25,7 +29,7 @@ def run(args) -> int:
         raise InputError("already exists (use --force to overwrite)", where=path)
     if path.is_dir():
         raise InputError("is a folder; give a file name such as study.yaml", where=path)
-    write_text(path, TEMPLATE)
+    write_text(path, template(args.experiment))
     load_config(path)       # the template must parse to the defaults
     print(f"wrote {path}")
     return 0

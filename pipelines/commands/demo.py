@@ -10,7 +10,8 @@ from myomesh.pipelines.config import load_config
 from myomesh.pipelines.stages import PHANTOM, run_pipeline
 
 NAME = "demo"
-HELP = "phantom arm -> segmentation -> mesh -> elbow torque-angle experiment -> HTML report"
+HELP = ("phantom arm -> segmentation -> mesh -> elbow torque-angle experiment (the default) "
+        "-> HTML report")
 
 
 def add_arguments(parser) -> None:
@@ -25,8 +26,7 @@ def run(args) -> int:
     start = time.time()
     summary = run_pipeline(PHANTOM, args.out, load_config(args.config), force=args.force,
                            console=console)
-    solve = summary.records["solve"]["summary"]
-    console.print(f"peak flexion torque {solve['peak_torque_nm']:.2f} N·m at "
-                  f"{solve['peak_angle_deg']:.0f} deg; {time.time() - start:.0f} s in total")
+    headline = summary.records["report"]["summary"].get("headline", "done")
+    console.print(f"{headline}; {time.time() - start:.0f} s in total")
     print(f"report: {summary.report_html}")
     return 0

@@ -36,6 +36,9 @@ def run(args) -> int:
     ran = ", ".join(summary.ran) or "none (all cached)"
     console.print(f"stages run: {ran}; {summary.seconds:.1f} s")
     if "report" in summary.records:
+        headline = summary.records["report"]["summary"].get("headline")
+        if headline:
+            console.print(headline)
         print(f"report: {summary.report_html}")
     else:
         print(f"stopped after {list(summary.records)[-1]}: {summary.out_dir / 'manifest.json'}")

@@ -22,10 +22,12 @@ input:
   phantom: {spacing_mm: 2.0}
 mesh:
   element_size_mm: 8.0
-protocol:
-  angular_speed_deg_s: 15.0
-  steps_flex: 5
-  steps_return: 6
+experiment:
+  name: elbow
+  protocol:
+    angular_speed_deg_s: 15.0
+    steps_flex: 5
+    steps_return: 6
 """
 
 

@@ -1,20 +1,20 @@
-"""The elbow torque-angle experiment of Stojanovic & Kojic, section 3.2 (Figs. 5-7).
+"""The elbow experiment's model: the arm of Stojanovic & Kojic, section 3.2 (Figs. 5-7).
 
 Model (the ``model`` stage writes it as a solver deck, ``deck.yaml`` + ``mesh.vtu``, which
 ``myomesh solve deck.yaml`` also runs):
 
-- Bones are 8-node hexes, neo-Hookean with cortical-bone stiffness (pipelines/config.py cites
+- Bones are 8-node hexes, neo-Hookean with cortical-bone stiffness (myomesh/tissue.py cites
   Reilly & Burstein 1975): the humerus, and the forearm = radius + ulna. Radius and ulna are
   tied into one body by stiff node-node springs where they lie within 1.5 element sizes of each
   other (the radio-ulnar joints and interosseous membrane).
 - The elbow is the paper's cylindrical joint (a solver ``hinge``): two axis nodes at the elbow
   axis points (phantom landmarks ``elbow_axis_medial``/``elbow_axis_lateral`` or
-  ``model.joint.axis``), shared by both bones through stiff links. A link force points at an
+  ``experiment.joint.axis``), shared by both bones through stiff links. A link force points at an
   axis node, so it has no moment about the axis line: the joint carries no flexion moment.
 - The biceps: 3-D Hill hexes (``muscle.kind: hex3d``, the default; ``hill_muscle``, fibres
   from the mesh, ``prestretch`` = fibre length at the imaged posture / optimal fibre length),
   or the paper's 1-D Hill truss (``truss1d``). The 3-D biceps is a fusiform muscle
-  (pipelines/architecture.py): a fleshy part as long as its fibres, in zones that hold the same
+  (architecture.py): a fleshy part as long as its fibres, in zones that hold the same
   fascicles in every section (one ``hill_muscle`` block per zone, its ``fibre_fraction``
   scaled). The label's tendinous ends are left out and the paper's tendon trusses hold the
   fleshy part's end faces (:func:`fleshy_arm`): the distal tendon is one truss from each node
@@ -35,44 +35,34 @@ Model (the ``model`` stage writes it as a solver deck, ``deck.yaml`` + ``mesh.vt
   made the solver's Newton take 10-14 iterations per increment on the bones alone: too slow
   for the demo budget, see the report's "what is missing".)
 
+The solve stage (torque.py) runs the deck and reads the torque off it.
+
 Protocol (paper): rotate 0 -> ``flex_to_deg`` (135 deg) while the activation ramps to its
 maximum over ``activation_ramp_s``; then return to ``return_to_deg`` (25 deg) at maximum
 activation, at ``angular_speed_deg_s`` (10 deg/s by default). With a biceps moment arm of
 ~2-4 cm, 10 deg/s changes the fibre length at ~0.03-0.05 optimal lengths per second, about
 1 % of the maximum shortening rate lambda_dot_m0 of the Hill law (4-12 /s): quasi-static.
-
-Torque over the return, two independent ways, which must agree:
-
-1. ``torque_reaction``: minus the reaction moment of the driven forearm about the elbow axis
-   (solver output, N·m; positive = flexion).
-2. ``torque_tendon``: the moment about the axis of the distal tendon (or 1-D muscle) truss
-   forces acting on the radius, from the truss forces and the current node positions. The
-   forearm's equilibrium makes it equal (1): the hinge links point at the axis nodes, so they
-   have no moment about the axis; the test asserts the agreement. The muscle force is the
-   resultant of those truss forces and the moment arm is torque_tendon / muscle force.
-
-``hand_force_n`` = torque / lever arm, the force a dynamometer at the ``hand`` point (lever arm
-``lever_arm_mm`` from the axis) would measure: the paper's "lever arm x force at the distal
-end" read backwards.
 """
 
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, replace
-from pathlib import Path
 
 import numpy as np
 
-from myomesh.meshing.tendons import add_trusses, tendon_trusses
+from myomesh import tissue
 from myomesh.atomic import write_json, write_text
 from myomesh.errors import ConfigError, InputError
-from myomesh.mesh import Mesh
-from myomesh.pipelines.architecture import Architecture, fusiform_architecture, principal_axis
+from myomesh.mesh import Mesh, submesh
+from myomesh.meshing.tendons import add_trusses, tendon_trusses
+from myomesh.pipelines.context import read_json
+from myomesh.pipelines.experiments.elbow.architecture import (Architecture, fusiform_architecture,
+                                                              principal_axis)
+from myomesh.pipelines.experiments.elbow.meshing import (BONES, FIBRE_TYPES,
+                                                         FRACTIONS_BY_DEPTH, MUSCLE)
 from myomesh.solver.materials.fibre_library import library_fibre
 
-UPPER_ARM = "humerus"
-FOREARM_BONES = ("radius", "ulna")
-MUSCLE = "biceps"
+UPPER_ARM, FOREARM_BONES = BONES[0], BONES[1:]
 FIXED_FRACTION = 0.15          # proximal fraction of the humerus length that is clamped
 TIE_FACTOR = 1.5               # radius-ulna tie springs up to 1.5 element sizes apart
 FASCIA_FACTOR = 2.0            # biceps-humerus fascia springs up to 2 element sizes apart
@@ -246,7 +236,7 @@ def fleshy_arm(mesh: Mesh, architecture: Architecture, frame: ElbowFrame, distal
             "biceps_insertion": np.unique(trusses[:, 1])}
     bones = [b for b in (UPPER_ARM, *FOREARM_BONES) if b in mesh.hex_sets]
     zones = {z: ids for z, (ids, _) in architecture.zones.items()}
-    cut = submesh(replace(mesh, hex_sets={**mesh.hex_sets, MUSCLE: fleshy, **zones}),
+    cut = arm_part(replace(mesh, hex_sets={**mesh.hex_sets, MUSCLE: fleshy, **zones}),
                   bones + [MUSCLE, *zones], [], sets)
     tendon = tendon_trusses(cut, cut.hex_sets[MUSCLE], cut.node_sets["biceps_distal_end"],
                             cut.node_sets["biceps_insertion"], name=distal,
@@ -306,33 +296,15 @@ def protocol_curves(protocol, imaged_angle_deg: float) -> tuple[dict, float, flo
                             [t_end, protocol.max_activation]]}, t_flex, t_end)
 
 
-def submesh(mesh: Mesh, hex_sets: list[str], truss_sets: list[str],
-            node_sets: dict[str, np.ndarray]) -> Mesh:
-    """The part of ``mesh`` made of the named hex and truss sets, with its nodes renumbered
-    compactly; ``node_sets`` (old ids) are carried over, restricted to the kept nodes, as are
-    the named sets and the per-element fields."""
-    hex_ids = np.unique(np.concatenate([mesh.hex_sets[s] for s in hex_sets])) if hex_sets \
-        else np.zeros(0, np.int64)
-    truss_ids = np.unique(np.concatenate([mesh.truss_sets[s] for s in truss_sets])) \
-        if truss_sets else np.zeros(0, np.int64)
-    used = np.unique(np.concatenate([mesh.hexes[hex_ids].ravel(),
-                                     mesh.trusses[truss_ids].ravel()]))
-    new_id = np.full(mesh.n_nodes, -1, dtype=np.int64)
-    new_id[used] = np.arange(len(used))
-
-    def kept_nodes(ids):
-        ids = new_id[np.asarray(ids, dtype=np.int64)]
-        return ids[ids >= 0]
-
-    return Mesh(nodes=mesh.nodes[used], hexes=new_id[mesh.hexes[hex_ids]],
-                trusses=new_id[mesh.trusses[truss_ids]],
-                hex_data={k: v[hex_ids] for k, v in mesh.hex_data.items()},
-                truss_data={k: v[truss_ids] for k, v in mesh.truss_data.items()},
-                node_sets={k: kept_nodes(v) for k, v in node_sets.items()},
-                hex_sets={s: np.searchsorted(hex_ids, mesh.hex_sets[s]) for s in hex_sets},
-                truss_sets={s: np.searchsorted(truss_ids, mesh.truss_sets[s])
-                            for s in truss_sets},
-                fibre_types=mesh.fibre_types)
+def arm_part(mesh: Mesh, hex_sets: list[str], truss_sets: list[str],
+             node_sets: dict[str, np.ndarray]) -> Mesh:
+    """The part of ``mesh`` made of the named hex and truss sets (myomesh.mesh.submesh),
+    carrying ``node_sets`` (old ids) and only the named sets."""
+    def union(sets: dict, names: list[str]) -> np.ndarray:
+        return np.unique(np.concatenate([sets[n] for n in names])) if names \
+            else np.zeros(0, np.int64)
+    return submesh(mesh, union(mesh.hex_sets, hex_sets), union(mesh.truss_sets, truss_sets),
+                   node_sets, hex_sets, truss_sets)
 
 
 # Solver material types (solver/materials registry names).
@@ -341,33 +313,16 @@ TENDON_TYPE = "tendon_linear"
 MUSCLE_HEX_TYPE = "hill_muscle"
 MUSCLE_TRUSS_TYPE = "hill_truss"
 
-
-# Hill material defaults of the arm (docs/fiber.md keys). phi = 0.9: fibres fill ~90 % of the
-# muscle volume, E_E = 0.05 MPa: a soft connective matrix (the passive muscle stiffness is of
-# order 10-100 kPa) - both assumptions, overridable with model.muscle.hill. The fibre types
-# come from the library with the mean fractions of Johnson et al. 1973 (the mesh carries the
-# per-element depth-dependent fractions, which take precedence).
-HILL_DEFAULTS = {"phi": 0.9, "E_E": 0.05,
-                 "fibre_types": [{"name": "type_I", "library": "type_I", "fraction": 0.464},
-                                 {"name": "type_IIa", "library": "type_IIa", "fraction": 0.536}]}
-
-
-# The 3-D biceps' connective matrix (hill_muscle, solver/materials/muscle_matrix.py) and passive
-# fibre tension (docs/validation.md, "3-D biceps", for the measurements behind each value):
-# - shear modulus 10 kPa, the top of passive muscle's measured 0.5-10 kPa (Blemker et al. 2005
-#   use 0.5 kPa). A stiffer matrix (0.15 MPa, session 3) resisted the shortening sections'
-#   unequal bulging and took ~40 % of the active force in flexion; 5 kPa inverted an element at
-#   full flexion on a phantom of another noise seed.
-# - bulk modulus 10x the shear modulus (nu = 0.45) in standard hexes: the fibres' own mode (a
-#   stretch along a0 with equal lateral contraction) costs the matrix nothing, so the median
-#   volume change stays ~3 %; F-bar hexes with a nearly incompressible soft matrix inverted under
-#   40 % fibre shortening, and standard hexes lock as nu -> 0.5.
-# - along the fibres the 1-D law with the truss's E_E, plus Thelen's (2003) passive tension
-#   scaled by the maximal isometric stress phi sigma0 (0.9 x 0.30 MPa). Without it, or with a
-#   linear 0.45 MPa (Morrow et al. 2010's small-strain modulus), the fleshy ends localised on
-#   the descending limb of Gordon's curve in the eccentric return (fibre stretch up to 1.8).
-HEX_MATRIX_DEFAULTS = {"shear_modulus": 0.01, "bulk_modulus": 0.1}
-MUSCLE_HEX_FORMULATION = "standard"
+# The biceps' Hill parameters (docs/fiber.md keys): the tissue defaults' phi and E_E, and the
+# fibre types of the mesh from the library with the mean fractions of Johnson et al. 1973 (the
+# mesh carries the per-element depth-dependent fractions, which take precedence). The 3-D
+# biceps adds the tissue defaults' connective matrix and Thelen's (2003) passive tension scaled
+# by the maximal isometric stress phi sigma0; without it, or with a linear 0.45 MPa (Morrow et
+# al. 2010's small-strain modulus), the fleshy ends localised on the descending limb of
+# Gordon's curve in the eccentric return (fibre stretch up to 1.8; docs/validation.md).
+HILL_DEFAULTS = {**tissue.MUSCLE_HILL,
+                 "fibre_types": [{"name": t, "library": t, "fraction": round(sum(f) / 2, 6)}
+                                 for t, f in zip(FIBRE_TYPES, zip(*FRACTIONS_BY_DEPTH.values()))]}
 
 
 def max_isometric_stress(hill: dict) -> float:
@@ -381,51 +336,64 @@ def max_isometric_stress(hill: dict) -> float:
             total += float(entry["fraction"]) * float(sigma0)
         except (KeyError, TypeError, ValueError) as exc:
             raise ConfigError(f"needs a numeric fraction and a library type or sigma0 ({exc})",
-                              where=f"model.muscle.hill.fibre_types[{i}]") from None
+                              where=f"experiment.muscle.hill.fibre_types[{i}]") from None
     try:
         return float(hill["phi"]) * total
     except (TypeError, ValueError):
         raise ConfigError(f"expected a number, found {hill['phi']!r}",
-                          where="model.muscle.hill.phi") from None
+                          where="experiment.muscle.hill.phi") from None
 
 
 def hill_parameters(overrides: dict, hex3d: bool) -> dict:
-    """The Hill material parameters of the biceps: HILL_DEFAULTS (and for the 3-D hexes
-    HEX_MATRIX_DEFAULTS, and the passive fibre tension scaled by the maximal isometric stress)
-    with ``overrides``."""
-    hill = {**HILL_DEFAULTS, **(HEX_MATRIX_DEFAULTS if hex3d else {}), **overrides}
+    """The Hill material parameters of the biceps: HILL_DEFAULTS (and for the 3-D hexes the
+    tissue defaults' matrix, and the passive fibre tension scaled by the maximal isometric
+    stress) with ``overrides``."""
+    hill = {**HILL_DEFAULTS, **(tissue.MUSCLE_MATRIX if hex3d else {}), **overrides}
     if hex3d and "passive_stress" not in overrides:
         hill["passive_stress"] = round(max_isometric_stress(hill), 6)
     return hill
 
 
-def build_deck(mesh: Mesh, frame: ElbowFrame, cfg, element_size_mm: float,
+def tendon_modulus(mesh: Mesh, truss_sets: list[str]) -> float:
+    """The Young's modulus (MPa) the mesh stage gave the tendon trusses of ``truss_sets``
+    (``truss_data["modulus"]``); one value for all of them."""
+    values = np.concatenate([mesh.truss_data["modulus"][mesh.truss_sets[t]] for t in truss_sets])
+    if np.ptp(values):
+        raise InputError(f"tendon truss sets {truss_sets} have several moduli "
+                         f"({values.min():g}..{values.max():g} MPa); the arm takes one",
+                         where="mesh.vtu")
+    return float(values[0])
+
+
+def build_deck(mesh: Mesh, frame: ElbowFrame, bone, elbow, element_size_mm: float,
                architecture: Architecture | None = None,
                proximal_anchor: np.ndarray | None = None, mesh_file: str = "mesh.vtu") -> dict:
     """The solver deck (docs/deck.md, version 1) of the arm experiment for the arm ``mesh``
-    (a :func:`submesh` carrying the node sets of :func:`arm_sets`; for ``hex3d`` the
+    (an :func:`arm_part` carrying the node sets of :func:`arm_sets`; for ``hex3d`` the
     :func:`fleshy_arm`, whose ``biceps_proximal_end`` the proximal tendon holds from
     ``proximal_anchor`` (3,) mm, with one ``hill_muscle`` block per zone of the biceps'
-    ``architecture``)."""
-    model, protocol = cfg.model, cfg.protocol
+    ``architecture``). ``bone`` is the study's bone config, ``elbow`` the experiment's
+    (config.ElbowConfig); the tendons keep the modulus the mesh gave them."""
+    muscle_cfg, protocol = elbow.muscle, elbow.protocol
     curves, t_flex, t_end = protocol_curves(protocol, frame.imaged_angle_deg)
-    k_link = LINK_FACTOR * model.bone.youngs_modulus_mpa * element_size_mm
+    k_link = LINK_FACTOR * bone.youngs_modulus_mpa * element_size_mm
     tendons, lines = muscle_truss_sets(mesh)
-    hex3d = model.muscle.kind == "hex3d"
+    hex3d = muscle_cfg.kind == "hex3d"
     muscle_type = MUSCLE_HEX_TYPE if hex3d else MUSCLE_TRUSS_TYPE
-    hill = hill_parameters(model.muscle.hill, hex3d)
+    hill = hill_parameters(muscle_cfg.hill, hex3d)
     blocks = [{"name": b, "material": "bone", "hex_set": b, "formulation": "standard"}
               for b in (UPPER_ARM, *FOREARM_BONES) if b in mesh.hex_sets]
-    materials = {"bone": {"type": BONE_TYPE, "E": model.bone.youngs_modulus_mpa,
-                          "nu": model.bone.poisson_ratio}}
-    muscle = {"type": muscle_type, "prestretch": round(model.muscle.prestretch, 6), **hill}
+    materials = {"bone": {"type": BONE_TYPE, "E": bone.youngs_modulus_mpa,
+                          "nu": bone.poisson_ratio}}
+    muscle = {"type": muscle_type, "prestretch": round(muscle_cfg.prestretch, 6), **hill}
     if hex3d:
         for zone, (_, r) in architecture.zones.items():
             blocks.append({"name": zone, "material": zone, "hex_set": zone,
-                           "formulation": MUSCLE_HEX_FORMULATION, "activation": "activation"})
+                           "formulation": tissue.MUSCLE_HEX_FORMULATION,
+                           "activation": "activation"})
             materials[zone] = {**muscle, "fibre_fraction": r}
         blocks += [{"name": t, "material": "tendon", "truss_set": t} for t in tendons]
-        materials["tendon"] = {"type": TENDON_TYPE, "E": model.tendon.youngs_modulus_mpa}
+        materials["tendon"] = {"type": TENDON_TYPE, "E": tendon_modulus(mesh, tendons)}
     else:
         blocks += [{"name": s, "material": MUSCLE, "truss_set": s, "activation": "activation"}
                    for s in lines]
@@ -465,7 +433,7 @@ def build_deck(mesh: Mesh, frame: ElbowFrame, cfg, element_size_mm: float,
     if hex3d:
         distal_area = float(sum(mesh.truss_data["area"][mesh.truss_sets[t]].sum()
                                 for t in tendons))
-        springs.append(proximal_tendon(mesh, distal_area, model.tendon.youngs_modulus_mpa,
+        springs.append(proximal_tendon(mesh, distal_area, materials["tendon"]["E"],
                                        proximal_anchor))
         springs += foundation_springs(mesh, FOUNDATION_FACTOR * hill["shear_modulus"]
                                       * element_size_mm)
@@ -474,23 +442,37 @@ def build_deck(mesh: Mesh, frame: ElbowFrame, cfg, element_size_mm: float,
     return deck
 
 
-# -- model and solve stages -------------------------------------------------------------------
+# -- the model stage ----------------------------------------------------------------------------
+
+def imaged_angle(elbow, ingest: dict, where: str) -> float:
+    """The elbow angle of the scan (deg): the config's ``imaged_angle_deg``, else the
+    phantom's posture recorded by the ingest stage; an error for any other input."""
+    if elbow.imaged_angle_deg is not None:
+        return float(elbow.imaged_angle_deg)
+    if ingest.get("phantom"):
+        return float(ingest["phantom"]["elbow_angle_deg"])
+    raise ConfigError("the elbow angle of the scan is unknown: give experiment.imaged_angle_deg "
+                      "(0 = full extension)", where=where)
+
 
 def model_stage(ctx) -> dict:
-    """Build the arm deck from the mesh stage's mesh and the input's landmarks."""
+    """Build the arm deck from the mesh stage's mesh (its element size and tendons as the mesh
+    stage recorded them) and the input's landmarks."""
     import yaml
 
     from myomesh.meshfile import read_mesh, write_mesh
-    from myomesh.pipelines.stages import read_json
-    cfg = ctx.config
+    elbow = ctx.experiment_config
     mesh_file = ctx.inputs["mesh"] / "mesh.vtu"
     where = str(mesh_file)
     mesh = read_mesh(mesh_file)
+    element_size = float(read_json(ctx.inputs["mesh"] / "mesh_report.json")["element_size_mm"])
     ingest = read_json(ctx.inputs["ingest"] / "ingest.json")
     landmarks = read_json(ctx.inputs["ingest"] / "landmarks.json")
-    frame = elbow_frame(landmarks, cfg.model.joint, mesh, ingest["elbow_angle_deg"], where)
+    frame = elbow_frame(landmarks, elbow.joint, mesh,
+                        imaged_angle(elbow, ingest, f"{ctx.config.source or 'config'}: experiment"),
+                        where)
     sets = arm_sets(mesh, frame, where)
-    hex3d = cfg.model.muscle.kind == "hex3d"
+    hex3d = elbow.muscle.kind == "hex3d"
     tendons = muscle_truss_sets(mesh)[0]
     if hex3d and not tendons:
         raise InputError(f"the mesh has no {MUSCLE} tendon truss set (truss sets: "
@@ -499,30 +481,32 @@ def model_stage(ctx) -> dict:
     if hex3d:
         distal = distal_truss_set(mesh, tendons, sets["forearm"])
         sets["biceps_proximal_end"] = proximal_end_nodes(mesh, frame, PROXIMAL_END_FRACTION)
-        whole = submesh(mesh, bones + [MUSCLE], [distal], sets)
+        whole = arm_part(mesh, bones + [MUSCLE], [distal], sets)
         architecture = fusiform_architecture(whole, MUSCLE,
-                                             cfg.model.muscle.fibre_length_at_extension_mm,
-                                             cfg.mesh.element_size_mm)
+                                             elbow.muscle.fibre_length_at_extension_mm,
+                                             element_size)
         arm, anchor = fleshy_arm(whole, architecture, frame, distal,
-                                 cfg.model.tendon.youngs_modulus_mpa)
+                                 tendon_modulus(whole, [distal]))
     else:
-        arm = hill_line(submesh(mesh, bones, [], sets), landmarks,
-                        cfg.model.muscle.fibre_length_at_extension_mm,
-                        muscle_volume_mm3(mesh, where) / cfg.model.muscle.optimal_fibre_length_mm,
+        arm = hill_line(arm_part(mesh, bones, [], sets), landmarks,
+                        elbow.muscle.fibre_length_at_extension_mm,
+                        muscle_volume_mm3(mesh, where) / elbow.muscle.optimal_fibre_length_mm,
                         where)
         architecture = anchor = None
     trusses = sorted(arm.truss_sets)
-    deck = build_deck(arm, frame, cfg, cfg.mesh.element_size_mm, architecture, anchor)
+    deck = build_deck(arm, frame, ctx.config.model.bone, elbow, element_size, architecture,
+                      anchor)
     write_mesh(ctx.output("mesh.vtu"), arm)
     write_text(ctx.output("deck.yaml"),
                "# myomesh arm experiment deck (docs/deck.md); run: myomesh solve deck.yaml --out DIR\n"
                + yaml.safe_dump(deck, sort_keys=False, default_flow_style=None, width=100))
     distal = distal_truss_set(arm, trusses, arm.node_sets["forearm"])
     info = {"frame": asdict(frame), "distal_truss_set": distal,
-            "muscle_kind": cfg.model.muscle.kind,
+            "muscle_kind": elbow.muscle.kind,
             "max_isometric_stress_mpa": max_isometric_stress(
-                hill_parameters(cfg.model.muscle.hill, hex3d)),
-            "prestretch": cfg.model.muscle.prestretch,
+                hill_parameters(elbow.muscle.hill, hex3d)),
+            "prestretch": elbow.muscle.prestretch,
+            "element_size_mm": element_size,
             "moment_arm_imaged_mm": tendon_moment_arm(arm, distal, arm.nodes, frame,
                                                       arm.node_sets["forearm"]),
             "capture_radius_mm": deck["joints"][0]["capture_radius"],
@@ -591,112 +575,3 @@ def tendon_moment_arm(mesh: Mesh, truss_set: str, x: np.ndarray, frame: ElbowFra
     p, n = np.asarray(frame.point), np.asarray(frame.axis)
     moment = float(np.sum(np.cross(at - p, f) @ n))
     return abs(moment) / float(np.linalg.norm(f.sum(axis=0)))
-
-
-def frame_displacements(solver_dir: Path) -> dict[float, np.ndarray]:
-    """Time (s) -> displacement (n, 3) mm of every VTU frame listed in ``results.pvd``."""
-    import xml.etree.ElementTree as ET
-
-    import meshio
-    out = {}
-    for ds in ET.parse(solver_dir / "results.pvd").getroot().iter("DataSet"):
-        out[float(ds.get("timestep"))] = meshio.read(solver_dir / ds.get("file")).point_data[
-            "displacement"]
-    return out
-
-
-TORQUE_COLUMNS = ("time_s", "angle_deg", "torque_reaction_nm", "torque_tendon_nm",
-                  "hand_force_n", "lever_arm_mm", "muscle_force_n", "moment_arm_mm",
-                  "activation", "iterations")
-
-
-def torque_table(result, model, arm_info: dict, curves: dict, solver_dir: Path) -> np.ndarray:
-    """Rows (k, len(TORQUE_COLUMNS)) over the return step's increments; torques in N·m."""
-    from myomesh.solver.loadcurves import LoadCurve
-    frame = ElbowFrame(**{k: (tuple(map(tuple, v)) if k == "axis_points" else
-                              tuple(v) if isinstance(v, list) else v)
-                          for k, v in arm_info["frame"].items()})
-    p, n = np.asarray(frame.point), np.asarray(frame.axis)
-    angle = LoadCurve.checked(curves["angle"], "linear", error=ValueError)
-    activation = LoadCurve.checked(curves["activation"], "linear", error=ValueError)
-    mesh = model.mesh
-    forearm = mesh.node_sets["forearm"]
-    lever = mesh.nodes[mesh.node_sets["hand"][0]] - p                         # (3,)
-    lever_mm = float(np.linalg.norm(lever - (lever @ n) * n))
-    distal = arm_info["distal_truss_set"]
-    frames = frame_displacements(solver_dir)
-    m_axis = result.moment("forearm", point=p, axis=n)                        # (k,) N·mm
-    t_force = result.axial_force(distal)                                      # (k, t) N
-    rows = []
-    for i in np.flatnonzero(result.steps == 1):
-        t = float(result.times[i])
-        u = frames[min(frames, key=lambda s: abs(s - t))]                     # (n, 3)
-        f, at = truss_resultant(mesh, distal, t_force[i], mesh.nodes + u, forearm)
-        torque_tendon = float(np.sum(np.cross(at - p, f) @ n))                # N·mm
-        muscle = float(np.linalg.norm(f.sum(axis=0)))                         # N
-        torque = -float(m_axis[i])                                            # N·mm
-        rows.append([t, frame.imaged_angle_deg + float(angle(np.array([t]))[0]),
-                     torque / 1e3, torque_tendon / 1e3, torque / lever_mm, lever_mm, muscle,
-                     abs(torque_tendon) / muscle if muscle > 0 else 0.0,
-                     float(activation(np.array([t]))[0]), int(result.iterations[i])])
-    return np.array(rows)
-
-
-def solve_stage(ctx) -> dict:
-    """Solve the arm deck; write the torque-angle table and plots over the return."""
-    import yaml
-
-    from myomesh.pipelines import render
-    from myomesh.solver.deck import load_deck
-    from myomesh.solver.solve import solve
-    from myomesh.pipelines.stages import read_json
-    model_dir = ctx.inputs["model"]
-    model = load_deck(model_dir / "deck.yaml")
-    arm_info = read_json(model_dir / "arm.json")
-    curves = yaml.safe_load((model_dir / "deck.yaml").read_text(encoding="utf-8"))["curves"]
-    solver_dir = ctx.output("solver")
-    solver_dir.mkdir(exist_ok=True)
-    result = solve(model, solver_dir, progress=True)
-    table = torque_table(result, model, arm_info, curves, solver_dir)
-    header = ",".join(TORQUE_COLUMNS)
-    write_text(ctx.output("torque_angle.csv"), header + "\n" + "\n".join(
-        ",".join(f"{v:.6g}" for v in row) for row in table) + "\n")
-    cols = {c: table[:, k] for k, c in enumerate(TORQUE_COLUMNS)}
-    for pic in torque_pictures(cols):
-        ctx.output(f"{pic.name}.png").write_bytes(pic.png)
-    peak = int(np.argmax(cols["torque_reaction_nm"]))
-    ref = np.maximum(np.abs(cols["torque_reaction_nm"]).max(), 1e-12)
-    summary = {
-        "peak_angle_deg": float(cols["angle_deg"][peak]),
-        "peak_torque_nm": float(cols["torque_reaction_nm"][peak]),
-        "peak_muscle_force_n": float(cols["muscle_force_n"].max()),
-        "peak_hand_force_n": float(cols["hand_force_n"][peak]),
-        "lever_arm_mm": float(cols["lever_arm_mm"][0]),
-        "moment_arm_range_mm": [float(cols["moment_arm_mm"].min()),
-                                float(cols["moment_arm_mm"].max())],
-        "tendon_vs_reaction": float(np.abs(cols["torque_tendon_nm"]
-                                           - cols["torque_reaction_nm"]).max() / ref),
-        "increments": int(len(result.times)), "iterations_total": int(result.iterations.sum()),
-        "iterations_max": int(result.iterations.max()),
-        "cutbacks": int(sum(not a["converged"] for a in result.attempts)),
-        "return_increments": int(len(table)),
-        "rate_note": "quasi-static: see pipelines/arm.py module docstring",
-    }
-    write_json(ctx.output("solve.json"), summary)
-    return summary
-
-
-def torque_pictures(cols: dict) -> list:
-    """Torque-angle (three ways), muscle force and moment arm against angle."""
-    from myomesh.pipelines import render
-    a = cols["angle_deg"]
-    return [
-        render.curve(a, {"reaction moment about the axis": (cols["torque_reaction_nm"], "-o"),
-                         "distal tendon forces' moment": (cols["torque_tendon_nm"], "--")},
-                     "elbow angle (deg)", "flexion torque (N·m)", "torque_angle",
-                     "Elbow flexion torque over the return (max activation)"),
-        render.curve(a, {"biceps force (distal tendon resultant)": (cols["muscle_force_n"], "-o")},
-                     "elbow angle (deg)", "force (N)", "muscle_force", "Biceps force"),
-        render.curve(a, {"moment arm": (cols["moment_arm_mm"], "-o")},
-                     "elbow angle (deg)", "moment arm (mm)", "moment_arm", "Biceps moment arm"),
-    ]

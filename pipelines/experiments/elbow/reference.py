@@ -1,6 +1,6 @@
 """The experimental elbow-flexion torque-angle reference and the model's error against it.
 
-``data/reference/elbow_flexion_reference.yaml`` names the tables (CSV ``angle_deg, torque_nm``
+``data/elbow_flexion_reference.yaml`` (beside this module) names the tables (CSV ``angle_deg, torque_nm``
 with an optional ``error_nm``; 0 deg = full extension), the angle range where the paper says its
 model is good (30-110 deg, Stojanovic & Kojic section 3.2) and the shape criterion (peak angle
 window). :func:`curve_errors` compares a model curve with one table:
@@ -25,8 +25,8 @@ import numpy as np
 
 from myomesh.configio import Section
 from myomesh.errors import InputError
-from myomesh.pipelines.stages import REFERENCE_DIR
 
+REFERENCE_DIR = Path(__file__).parent / "data"       # the tables and their sources (its README)
 REFERENCE_FILE = REFERENCE_DIR / "elbow_flexion_reference.yaml"
 REQUIRED_COLUMNS = ("angle_deg", "torque_nm")
 

@@ -1,0 +1,29 @@
+"""Literature defaults of the tissues that every model builder uses: the one home of each value.
+
+Units mm, N, MPa, s. The study config (docs/config.md), the ``myomesh mesh`` deck export and
+the experiments read these; a user overrides them in a config, never by editing a copy.
+
+- **Bone**, neo-Hookean, E = 17 000 MPa, nu = 0.3: Reilly & Burstein (1975) J Biomech
+  8:393-405 (human femoral cortical bone, longitudinal modulus 17.0 +- 3.9 GPa in tension).
+- **Tendon**, linear elastic, E = 1 200 MPa: Maganaris & Paul (1999) J Physiol 521:307-313
+  (in vivo human tendon Young's modulus ~1.2 GPa).
+- **Muscle, the 1-D Hill law** (solver ``hill_truss``/``hill_muscle``, docs/fiber.md):
+  phi = 0.9, fibres fill ~90 % of the muscle volume, and E_E = 0.05 MPa, a soft connective
+  tissue (passive muscle stiffness is of order 10-100 kPa). Both are assumptions.
+- **Muscle, the 3-D connective matrix** (``hill_muscle``, solver/materials/muscle_matrix.py):
+  shear modulus 10 kPa, the top of passive muscle's measured 0.5-10 kPa (Blemker et al. 2005
+  use 0.5 kPa); bulk modulus 10x the shear modulus (nu = 0.45) in standard (not F-bar) hexes.
+  docs/validation.md ("3-D biceps") records the measurements behind each value: a stiffer
+  matrix (0.15 MPa) took ~40 % of the active force in flexion, 5 kPa inverted an element, and
+  F-bar hexes with a nearly incompressible soft matrix inverted under 40 % fibre shortening.
+"""
+
+from __future__ import annotations
+
+BONE_YOUNGS_MODULUS_MPA = 17000.0
+BONE_POISSON_RATIO = 0.3
+TENDON_YOUNGS_MODULUS_MPA = 1200.0
+
+MUSCLE_HILL = {"phi": 0.9, "E_E": 0.05}
+MUSCLE_MATRIX = {"shear_modulus": 0.01, "bulk_modulus": 0.1}
+MUSCLE_HEX_FORMULATION = "standard"

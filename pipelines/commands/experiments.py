@@ -1,0 +1,25 @@
+"""``myomesh experiments``: the installed experiment plugins (entry-point group
+``myomesh.experiments``, docs/experiments.md)."""
+
+from __future__ import annotations
+
+from myomesh.errors import MyomeshError
+from myomesh.pipelines.experiments import DEFAULT, available, load_experiment
+
+NAME = "experiments"
+HELP = "list the installed experiments (the model, solve and report stages of 'run')"
+
+
+def add_arguments(parser) -> None:
+    pass
+
+
+def run(args) -> int:
+    for name, value in available().items():
+        try:
+            summary = load_experiment(name)[0].summary
+        except MyomeshError as exc:
+            summary = f"cannot be loaded: {exc}"
+        default = " (default)" if name == DEFAULT else ""
+        print(f"{name}{default}: {summary}  [{value}]")
+    return 0

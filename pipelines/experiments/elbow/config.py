@@ -1,0 +1,167 @@
+"""The elbow experiment's config section (``experiment: {name: elbow, ...}``, docs/config.md).
+
+Every key has a default, so ``experiment: {name: elbow}`` (or no ``experiment`` at all: elbow
+is the default) runs the paper's protocol. Literature values used as defaults (units mm, s):
+
+- Biceps optimal fibre (fascicle) length 128 mm: Murray, Buchanan & Delp (2000) J Biomech
+  33:943-952 (long head of biceps brachii, optimal fascicle length 12.8 cm; its fascicle length
+  change over the elbow's range of motion is 56 % of that optimal length).
+- Fibre length at full extension 164 mm = (1 + 0.56 / 2) x 128 mm, so ``prestretch`` = 1.28.
+  The 56 % excursion is Murray et al.'s; placing that excursion symmetrically about the
+  optimum is *our assumption* (not a measurement); docs/validation.md says what it implies.
+- The Hill parameters (sigma0 per fibre type, lambda_m0 rate, SE constants, Gordon's curve) are
+  the solver's fibre library (solver/materials/fibre_library.py, cited there), phi and E_E the
+  tissue defaults (myomesh/tissue.py); ``muscle.hill`` overrides them key by key.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from myomesh.configio import Section
+from myomesh.errors import ConfigError
+
+
+@dataclass(frozen=True)
+class MuscleConfig:
+    """The biceps: 3-D Hill hexes (``hex3d``) or the paper's 1-D Hill truss (``truss1d``).
+
+    ``prestretch`` = fibre length at the imaged posture (0 deg) / optimal fibre length.
+    ``hill`` goes verbatim to the solver's Hill material (its own parameter names).
+    """
+
+    kind: str = "hex3d"
+    optimal_fibre_length_mm: float = 128.0
+    fibre_length_at_extension_mm: float = 164.0
+    hill: dict = field(default_factory=dict)
+
+    @property
+    def prestretch(self) -> float:
+        return self.fibre_length_at_extension_mm / self.optimal_fibre_length_mm
+
+
+@dataclass(frozen=True)
+class JointConfig:
+    """Elbow axis: two world points (mm) or ``None`` to take the input's landmarks."""
+
+    axis: tuple[tuple[float, float, float], tuple[float, float, float]] | None = None
+    hand: tuple[float, float, float] | None = None
+
+
+@dataclass(frozen=True)
+class ProtocolConfig:
+    """The paper's torque-angle protocol (deg, s): flex 0 -> ``flex_to_deg`` while activation
+    ramps to ``max_activation``, then return to ``return_to_deg`` at max activation."""
+
+    flex_to_deg: float = 135.0
+    return_to_deg: float = 25.0
+    angular_speed_deg_s: float = 10.0
+    activation_ramp_s: float = 2.0
+    max_activation: float = 1.0
+    steps_flex: int = 14
+    steps_return: int = 11
+
+
+@dataclass(frozen=True)
+class ElbowConfig:
+    """``imaged_angle_deg``: the elbow angle of the scan (0 = full extension); ``None`` takes
+    the phantom's, and is an error for any other input (the model stage says so)."""
+
+    muscle: MuscleConfig = field(default_factory=MuscleConfig)
+    joint: JointConfig = field(default_factory=JointConfig)
+    imaged_angle_deg: float | None = None
+    protocol: ProtocolConfig = field(default_factory=ProtocolConfig)
+
+
+def configure(s: Section) -> ElbowConfig:
+    """Parse the ``experiment`` section (its ``name`` already read). Raises ConfigError."""
+    angle = s.raw("imaged_angle_deg", None)
+    if angle is not None:
+        angle = s.number("imaged_angle_deg", minimum=0.0, maximum=150.0)
+    out = ElbowConfig(muscle=_muscle(s.section("muscle", {})), joint=_joint(s.section("joint", {})),
+                      imaged_angle_deg=angle, protocol=_protocol(s.section("protocol", {})))
+    s.done()
+    return out
+
+
+def mesh_parameters(cfg: ElbowConfig) -> dict:
+    """What the meshing depends on: the 3-D biceps gets a meshed distal tendon."""
+    return {"muscle_kind": cfg.muscle.kind}
+
+
+def _muscle(m: Section) -> MuscleConfig:
+    hill = m.raw("hill", {})
+    if not isinstance(hill, dict):
+        raise m.error("hill", f"expected a mapping, found {type(hill).__name__}")
+    muscle = MuscleConfig(
+        kind=m.string("kind", "hex3d", choices=("hex3d", "truss1d")),
+        optimal_fibre_length_mm=m.number("optimal_fibre_length_mm", 128.0, positive=True),
+        fibre_length_at_extension_mm=m.number("fibre_length_at_extension_mm", 164.0,
+                                              positive=True),
+        hill=hill)
+    if not 0.5 <= muscle.prestretch <= 1.8:
+        raise m.error("fibre_length_at_extension_mm",
+                      f"prestretch = fibre length at extension / optimal fibre length = "
+                      f"{muscle.prestretch:.3f} is outside the physiological 0.5..1.8")
+    m.done()
+    return muscle
+
+
+def _joint(j: Section) -> JointConfig:
+    axis = j.raw("axis", None)
+    if axis is not None:
+        if not isinstance(axis, list) or len(axis) != 2:
+            raise j.error("axis", f"expected two points [[x, y, z], [x, y, z]] in mm, found "
+                                  f"{axis!r}")
+        axis = tuple(_point(j, "axis", a, f"[{i}]") for i, a in enumerate(axis))
+        if sum((a - b) ** 2 for a, b in zip(*axis)) < 1e-6:
+            raise j.error("axis", "the two axis points coincide")
+    hand = j.raw("hand", None)
+    joint = JointConfig(axis=axis, hand=None if hand is None else _point(j, "hand", hand, ""))
+    j.done()
+    return joint
+
+
+def _protocol(s: Section) -> ProtocolConfig:
+    out = ProtocolConfig(
+        flex_to_deg=s.number("flex_to_deg", 135.0, minimum=10.0, maximum=170.0),
+        return_to_deg=s.number("return_to_deg", 25.0, minimum=0.0, maximum=170.0),
+        angular_speed_deg_s=s.number("angular_speed_deg_s", 10.0, positive=True),
+        activation_ramp_s=s.number("activation_ramp_s", 2.0, positive=True),
+        max_activation=s.number("max_activation", 1.0, positive=True, maximum=1.0),
+        steps_flex=s.number("steps_flex", 14, integer=True, minimum=2),
+        steps_return=s.number("steps_return", 11, integer=True, minimum=2))
+    if out.return_to_deg >= out.flex_to_deg:
+        raise s.error("return_to_deg", f"must be below flex_to_deg ({out.flex_to_deg:g}), "
+                                       f"found {out.return_to_deg:g}")
+    s.done()
+    return out
+
+
+def _point(s: Section, key: str, value, index: str) -> tuple[float, float, float]:
+    if (not isinstance(value, list) or len(value) != 3
+            or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)):
+        raise ConfigError(f"expected a point [x, y, z] in mm, found {value!r}",
+                          where=f"{s.source}: {s.key_path(key)}{index}")
+    return tuple(float(v) for v in value)
+
+
+TEMPLATE = """\
+  muscle:
+    kind: hex3d                # hex3d: 3-D Hill hexes + tendon trusses | truss1d: the paper's 1-D Hill truss
+    optimal_fibre_length_mm: 128.0       # Murray, Buchanan & Delp 2000 (biceps long head)
+    fibre_length_at_extension_mm: 164.0  # prestretch = 164 / 128 at the imaged posture (docs/validation.md)
+    hill: {}                   # overrides of the solver's Hill material parameters (docs/fiber.md)
+  joint:
+    axis: null                 # [[x, y, z], [x, y, z]] elbow axis points; default: the landmarks
+    hand: null                 # [x, y, z] where the forearm is driven; default: landmark 'hand'
+  imaged_angle_deg: null       # elbow angle of the scan (0 = extension); default: the phantom's
+  protocol:                    # Stojanovic & Kojic 3.2: flex while activating, return at max activation
+    flex_to_deg: 135.0
+    return_to_deg: 25.0
+    angular_speed_deg_s: 10.0  # quasi-static: fibre rate ~1 % of the Hill maximum
+    activation_ramp_s: 2.0     # activation rises 0 -> max over this time from the start
+    max_activation: 1.0
+    steps_flex: 14             # increments of the flexion step (at most; it starts at 0.25 s)
+    steps_return: 11           # increments of the return step: the torque-angle points (10 deg)
+"""

@@ -1,0 +1,44 @@
+"""The elbow experiment's meshing config (docs/mesh_config.md): humerus, radius and ulna as
+bones, the biceps as a Laplace-fibred solid with depth-dependent fibre-type fractions and, for
+the 3-D biceps, a distal tendon to the radial tuberosity.
+
+Fibre types of the biceps, in the column order of the mesh's fractions and of the solver's
+Hill material (solver/materials/fibre_library.py names). Type I share: 42.3 % superficial,
+50.5 % deep (Johnson, Polgar, Weightman & Appleton 1973, J Neurol Sci 18:111-129); the rest is
+taken as type IIa (the fast types are not split further here).
+"""
+
+from __future__ import annotations
+
+BONES = ("humerus", "radius", "ulna")
+MUSCLE = "biceps"
+FIBRE_TYPES = ("type_I", "type_IIa")
+FRACTIONS_BY_DEPTH = {"superficial": [0.423, 0.577], "deep": [0.505, 0.495]}
+LANDMARK_REACH = 2.5      # landmark regions' radius in element sizes: they hold nodes at any size
+
+
+def mesh_config(ctx, labels, landmarks: dict) -> dict:
+    """The arm's meshing config: the biceps' fibres run from the landmark ``biceps_origin``
+    (with ``biceps_short_head_origin`` too where the landmarks have it: the fibres of both
+    heads then start at their own ends) to ``biceps_musculotendinous_junction``; for ``hex3d``
+    a distal tendon to the radius near ``biceps_insertion`` (the radial tuberosity), with the
+    study's tendon modulus (the model stage adds the proximal tendon, to the scapula outside
+    the image: arm.py); the 1-D muscle of ``truss1d`` is built by the model stage from these
+    hexes' volume."""
+    reach = LANDMARK_REACH * ctx.config.mesh.element_size_mm
+    heads = ["biceps_origin"] + (["biceps_short_head_origin"]
+                                 if "biceps_short_head_origin" in landmarks else [])
+    biceps: dict = {"model": "solid",
+                    "fibres": {"method": "laplace", "fallback": "principal_axis",
+                               "origin": [{"landmark": n, "radius_mm": reach} for n in heads],
+                               "insertion": {"landmark": "biceps_musculotendinous_junction",
+                                             "radius_mm": reach}},
+                    "fractions": {"rule": "depth", **FRACTIONS_BY_DEPTH}}
+    if ctx.experiment_config.muscle.kind == "hex3d":
+        biceps["tendons"] = [
+            {"name": f"{MUSCLE}_tendon_distal", "end": "insertion", "bone": "radius",
+             "attach": {"landmark": "biceps_insertion", "radius_mm": reach},
+             "modulus_mpa": ctx.config.model.tendon.youngs_modulus_mpa}]
+    return {"bones": list(BONES), "fibre_types": list(FIBRE_TYPES), "muscles": {MUSCLE: biceps},
+            "surfaces": {"enabled": True, "format": "stl"}, "exports": ["vtu"],
+            "picture": False}

@@ -1,0 +1,127 @@
+"""The elbow experiment's sections of the report: the model, the solver's convergence, the
+torque-angle curve (three torque definitions) and the validation against the experimental
+reference (data/ beside this module, reference.py).
+
+The core report (myomesh/pipelines/report.py) places the HTML fragment after its mesh section
+and saves :attr:`ReportSection.data` in ``report.json`` under ``experiment``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import jinja2
+import numpy as np
+
+from myomesh.pipelines import render
+from myomesh.pipelines.context import read_json
+from myomesh.pipelines.experiments import ReportSection
+from myomesh.pipelines.experiments.elbow.reference import (comparison_figure, curve_errors,
+                                                           load_reference, read_csv_columns)
+
+AGREEMENT_TOL = 0.02                            # torque definitions agree within 2 %
+OMITTED = ("brachialis, brachioradialis, pronator teres and the wrist flexors that cross the "
+           "elbow, and all passive structures (capsule, ligaments); the model has the biceps "
+           "only, as the paper's (section 3.2)")
+
+
+def model_view(mesh_file: Path) -> render.Picture:
+    """The arm model's bones (translucent) and trusses: the Hill muscle line or the tendons."""
+    from myomesh.meshfile import read_mesh
+    mesh = read_mesh(mesh_file)
+    colours = {name: (0.93, 0.91, 0.84) for name in mesh.hex_sets}
+    pic = render.mesh_views(mesh, {}, colours, (), only=("tendons",))[0]
+    return render.Picture("render_model", "Arm model: bones and the biceps trusses (Hill line "
+                          "or tendons) of the solver deck", pic.png, pic.renderer)
+
+
+def _error_rows(label: str, span: str, e: dict | None) -> list[tuple[str, str]]:
+    if e is None:
+        return [(f"{label}, {span}", "no tabulated angle inside the model's range")]
+    return [(f"{label}, {span}: RMS error ({e['points']} angles)",
+             f"{e['rms_nm']:.1f} N·m ({e['rms_rel']:.0%} RMS relative); shape (each curve "
+             f"over its peak) RMS {e['shape_rms']:.3f}"),
+            (f"{label}, {span}: error at the reference peak ({e['ref_peak_angle_deg']:g} deg, "
+             f"{e['ref_peak_nm']:g} N·m)",
+             f"{e['peak_error_nm']:+.1f} N·m ({e['peak_error_rel']:+.0%}); model peak in range "
+             f"at {e['model_peak_angle_deg']:g} deg")]
+
+
+def validation(torque: dict, cols: dict) -> tuple[dict, list[str]]:
+    """Compare the model's torque-angle curve with the reference: the shape criterion (peak
+    angle) and, per reference table, the errors of :func:`reference.curve_errors` over the
+    paper's good range and over the whole overlap. Returns (section, warnings)."""
+    ref = load_reference()
+    lo, hi = ref["peak_angle_range_deg"]
+    peak = torque["peak_angle_deg"]
+    rows = [("model peak angle", f"{peak:.1f} deg"),
+            ("expected peak angle (reference)", f"{lo:g} to {hi:g} deg"),
+            ("shape verdict", "PASS" if lo <= peak <= hi else "FAIL"),
+            ("model peak torque", f"{torque['peak_torque_nm']:.2f} N·m")]
+    warnings = [] if lo <= peak <= hi else [
+        f"torque peaks at {peak:.1f} deg, outside the expected {lo:g}-{hi:g} deg"]
+    good = ref["good_range_deg"]
+    errors = []
+    for table in ref["tables"]:
+        spans = {f"{good[0]:g}-{good[1]:g} deg": good, "whole range": (-np.inf, np.inf)}
+        found = {span: curve_errors(cols["angle_deg"], cols["torque_reaction_nm"],
+                                    table["angle_deg"], table["torque_nm"], rng)
+                 for span, rng in spans.items()}
+        errors.append({"label": table["label"], "file": table["file"], **found})
+        for span, e in found.items():
+            rows += _error_rows(table["label"], span, e)
+    return {"text": ref["note"], "rows": rows, "errors": errors, "omitted": OMITTED,
+            "citation": ref["citation"], "reference": ref}, warnings
+
+
+def report(ctx) -> ReportSection:
+    """The elbow sections from the model and solve stages' folders."""
+    model_dir, solve_dir = ctx.inputs["model"], ctx.inputs["solve"]
+    arm = read_json(model_dir / "arm.json")
+    solve = read_json(solve_dir / "solve.json")
+    solve["seconds"] = read_json(solve_dir.with_suffix(".json"))["seconds"]
+    cols = read_csv_columns(solve_dir / "torque_angle.csv")
+    elbow, study = ctx.experiment_config, ctx.config
+    warnings = []
+    if solve["tendon_vs_reaction"] > AGREEMENT_TOL:
+        warnings.append(f"torque from the tendon forces' moment differs from the reaction "
+                        f"moment by {solve['tendon_vs_reaction']:.1%} (> {AGREEMENT_TOL:.0%})")
+    val, val_warnings = validation(solve, cols)
+    warnings += val_warnings
+    comparison = comparison_figure(cols["angle_deg"], cols["torque_reaction_nm"],
+                                   val.pop("reference"))
+    convergence = render.curve(cols["angle_deg"], {"Newton iterations": (cols["iterations"],
+                                                                         "-o")},
+                               "elbow angle (deg)", "iterations", "iterations",
+                               "Newton iterations per increment (return)")
+    model = {"muscle_kind": arm["muscle_kind"], "prestretch": arm["prestretch"],
+             "fibre_length_at_extension_mm": elbow.muscle.fibre_length_at_extension_mm,
+             "optimal_fibre_length_mm": elbow.muscle.optimal_fibre_length_mm,
+             "bone_E": study.model.bone.youngs_modulus_mpa,
+             "bone_nu": study.model.bone.poisson_ratio,
+             "tendon_E": study.model.tendon.youngs_modulus_mpa, "point": arm["frame"]["point"],
+             "axis": arm["frame"]["axis"], "capture_radius": arm["capture_radius_mm"],
+             "muscle_truss_length_mm": arm["muscle_truss_length_mm"],
+             "architecture": arm.get("architecture"),
+             "max_isometric_stress_mpa": arm["max_isometric_stress_mpa"],
+             **{k: getattr(elbow.protocol, k) for k in ("flex_to_deg", "return_to_deg",
+                                                        "angular_speed_deg_s",
+                                                        "activation_ramp_s", "max_activation")}}
+    pictures = {"convergence": [render.embed(convergence)],
+                "torque": render.embed_folder(solve_dir),
+                "validation": [render.embed(comparison)]}
+    env = jinja2.Environment(loader=jinja2.FileSystemLoader(Path(__file__).parent),
+                             autoescape=jinja2.select_autoescape(["html", "j2"]),
+                             undefined=jinja2.StrictUndefined)
+    html = env.get_template("report.html.j2").render(
+        model=model, solve=solve, torque=solve, validation=val, pictures=pictures)
+    views = [model_view(model_dir / "mesh.vtu")] if study.report.render_3d else []
+    return ReportSection(
+        title="Elbow torque-angle experiment", html=html,
+        data={"model": model, "solve": solve, "validation": val,
+              "torque_angle": {k: v.tolist() for k, v in cols.items()}},
+        warnings=tuple(warnings), views=tuple(views),
+        summary={"headline": f"peak flexion torque {solve['peak_torque_nm']:.2f} N·m at "
+                             f"{solve['peak_angle_deg']:.0f} deg",
+                 "peak_angle_deg": solve["peak_angle_deg"],
+                 "peak_torque_nm": solve["peak_torque_nm"]})

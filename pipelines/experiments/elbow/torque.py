@@ -1,0 +1,134 @@
+"""The elbow experiment's solve stage: the arm deck solved over the paper's protocol, and the
+torque-angle table read off it.
+
+Torque over the return, two independent ways, which must agree:
+
+1. ``torque_reaction``: minus the reaction moment of the driven forearm about the elbow axis
+   (solver output, N·m; positive = flexion).
+2. ``torque_tendon``: the moment about the axis of the distal tendon (or 1-D muscle) truss
+   forces acting on the radius, from the truss forces and the current node positions. The
+   forearm's equilibrium makes it equal (1): the hinge links point at the axis nodes, so they
+   have no moment about the axis; the test asserts the agreement. The muscle force is the
+   resultant of those truss forces and the moment arm is torque_tendon / muscle force.
+
+``hand_force_n`` = torque / lever arm, the force a dynamometer at the ``hand`` point (lever arm
+``lever_arm_mm`` from the axis) would measure: the paper's "lever arm x force at the distal
+end" read backwards.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from myomesh.atomic import write_json, write_text
+from myomesh.pipelines.context import read_json
+from myomesh.pipelines.experiments.elbow.arm import ElbowFrame, truss_resultant
+
+
+def frame_displacements(solver_dir: Path) -> dict[float, np.ndarray]:
+    """Time (s) -> displacement (n, 3) mm of every VTU frame listed in ``results.pvd``."""
+    import xml.etree.ElementTree as ET
+
+    import meshio
+    out = {}
+    for ds in ET.parse(solver_dir / "results.pvd").getroot().iter("DataSet"):
+        out[float(ds.get("timestep"))] = meshio.read(solver_dir / ds.get("file")).point_data[
+            "displacement"]
+    return out
+
+
+TORQUE_COLUMNS = ("time_s", "angle_deg", "torque_reaction_nm", "torque_tendon_nm",
+                  "hand_force_n", "lever_arm_mm", "muscle_force_n", "moment_arm_mm",
+                  "activation", "iterations")
+
+
+def torque_table(result, model, arm_info: dict, curves: dict, solver_dir: Path) -> np.ndarray:
+    """Rows (k, len(TORQUE_COLUMNS)) over the return step's increments; torques in N·m."""
+    from myomesh.solver.loadcurves import LoadCurve
+    frame = ElbowFrame(**{k: (tuple(map(tuple, v)) if k == "axis_points" else
+                              tuple(v) if isinstance(v, list) else v)
+                          for k, v in arm_info["frame"].items()})
+    p, n = np.asarray(frame.point), np.asarray(frame.axis)
+    angle = LoadCurve.checked(curves["angle"], "linear", error=ValueError)
+    activation = LoadCurve.checked(curves["activation"], "linear", error=ValueError)
+    mesh = model.mesh
+    forearm = mesh.node_sets["forearm"]
+    lever = mesh.nodes[mesh.node_sets["hand"][0]] - p                         # (3,)
+    lever_mm = float(np.linalg.norm(lever - (lever @ n) * n))
+    distal = arm_info["distal_truss_set"]
+    frames = frame_displacements(solver_dir)
+    m_axis = result.moment("forearm", point=p, axis=n)                        # (k,) N·mm
+    t_force = result.axial_force(distal)                                      # (k, t) N
+    rows = []
+    for i in np.flatnonzero(result.steps == 1):
+        t = float(result.times[i])
+        u = frames[min(frames, key=lambda s: abs(s - t))]                     # (n, 3)
+        f, at = truss_resultant(mesh, distal, t_force[i], mesh.nodes + u, forearm)
+        torque_tendon = float(np.sum(np.cross(at - p, f) @ n))                # N·mm
+        muscle = float(np.linalg.norm(f.sum(axis=0)))                         # N
+        torque = -float(m_axis[i])                                            # N·mm
+        rows.append([t, frame.imaged_angle_deg + float(angle(np.array([t]))[0]),
+                     torque / 1e3, torque_tendon / 1e3, torque / lever_mm, lever_mm, muscle,
+                     abs(torque_tendon) / muscle if muscle > 0 else 0.0,
+                     float(activation(np.array([t]))[0]), int(result.iterations[i])])
+    return np.array(rows)
+
+
+def solve_stage(ctx) -> dict:
+    """Solve the arm deck; write the torque-angle table and plots over the return."""
+    import yaml
+
+    from myomesh.solver.deck import load_deck
+    from myomesh.solver.solve import solve
+    model_dir = ctx.inputs["model"]
+    model = load_deck(model_dir / "deck.yaml")
+    arm_info = read_json(model_dir / "arm.json")
+    curves = yaml.safe_load((model_dir / "deck.yaml").read_text(encoding="utf-8"))["curves"]
+    solver_dir = ctx.output("solver")
+    solver_dir.mkdir(exist_ok=True)
+    result = solve(model, solver_dir, progress=True)
+    table = torque_table(result, model, arm_info, curves, solver_dir)
+    header = ",".join(TORQUE_COLUMNS)
+    write_text(ctx.output("torque_angle.csv"), header + "\n" + "\n".join(
+        ",".join(f"{v:.6g}" for v in row) for row in table) + "\n")
+    cols = {c: table[:, k] for k, c in enumerate(TORQUE_COLUMNS)}
+    for pic in torque_pictures(cols):
+        ctx.output(f"{pic.name}.png").write_bytes(pic.png)
+    peak = int(np.argmax(cols["torque_reaction_nm"]))
+    ref = np.maximum(np.abs(cols["torque_reaction_nm"]).max(), 1e-12)
+    summary = {
+        "peak_angle_deg": float(cols["angle_deg"][peak]),
+        "peak_torque_nm": float(cols["torque_reaction_nm"][peak]),
+        "peak_muscle_force_n": float(cols["muscle_force_n"].max()),
+        "peak_hand_force_n": float(cols["hand_force_n"][peak]),
+        "lever_arm_mm": float(cols["lever_arm_mm"][0]),
+        "moment_arm_range_mm": [float(cols["moment_arm_mm"].min()),
+                                float(cols["moment_arm_mm"].max())],
+        "tendon_vs_reaction": float(np.abs(cols["torque_tendon_nm"]
+                                           - cols["torque_reaction_nm"]).max() / ref),
+        "increments": int(len(result.times)), "iterations_total": int(result.iterations.sum()),
+        "iterations_max": int(result.iterations.max()),
+        "cutbacks": int(sum(not a["converged"] for a in result.attempts)),
+        "return_increments": int(len(table)),
+        "rate_note": "quasi-static: see the elbow experiment's arm.py module docstring",
+    }
+    write_json(ctx.output("solve.json"), summary)
+    return summary
+
+
+def torque_pictures(cols: dict) -> list:
+    """Torque-angle (three ways), muscle force and moment arm against angle."""
+    from myomesh.pipelines import render
+    a = cols["angle_deg"]
+    return [
+        render.curve(a, {"reaction moment about the axis": (cols["torque_reaction_nm"], "-o"),
+                         "distal tendon forces' moment": (cols["torque_tendon_nm"], "--")},
+                     "elbow angle (deg)", "flexion torque (N·m)", "torque_angle",
+                     "Elbow flexion torque over the return (max activation)"),
+        render.curve(a, {"biceps force (distal tendon resultant)": (cols["muscle_force_n"], "-o")},
+                     "elbow angle (deg)", "force (N)", "muscle_force", "Biceps force"),
+        render.curve(a, {"moment arm": (cols["moment_arm_mm"], "-o")},
+                     "elbow angle (deg)", "moment arm (mm)", "moment_arm", "Biceps moment arm"),
+    ]
