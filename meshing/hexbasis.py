@@ -1,8 +1,7 @@
 """Trilinear hex8 shape-function gradients in world coordinates, vectorised over elements.
 
-Node order is VTK's (see :mod:`myomesh.mesh`); node a sits at the parametric corner
-``XI[a]`` in [-1, 1]^3 and ``N_a(xi) = prod_i (1 + XI[a, i] xi_i) / 8``. Quadrature is the
-2x2x2 Gauss rule (points +-1/sqrt(3), weights 1), exact for the Laplace stiffness of a
+The reference element (VTK node order, parametric corners, the 2x2x2 Gauss rule) is
+:mod:`myomesh.hex8_reference`; the Gauss rule is exact for the Laplace stiffness of a
 parallelepiped and for det J of any trilinear hex.
 """
 
@@ -11,21 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from myomesh.errors import MeshingError
-
-XI = np.array([[-1, -1, -1], [1, -1, -1], [1, 1, -1], [-1, 1, -1],
-               [-1, -1, 1], [1, -1, 1], [1, 1, 1], [-1, 1, 1]], dtype=np.float64)  # (a, i)
-GAUSS = XI / np.sqrt(3.0)                                                           # (q, i)
-
-
-def reference_gradients(points: np.ndarray) -> np.ndarray:
-    """dN_a/dxi_j at parametric ``points`` (q, 3): shape (q, a, j)."""
-    p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-    factors = 1.0 + p[:, None, :] * XI[None, :, :]                  # (q, a, i)
-    grads = np.empty_like(factors)                                  # (q, a, j)
-    for j in range(3):
-        others = [k for k in range(3) if k != j]
-        grads[:, :, j] = XI[None, :, j] * factors[:, :, others[0]] * factors[:, :, others[1]]
-    return grads / 8.0
+from myomesh.hex8_reference import GAUSS_POINTS, shape_gradients
 
 
 def world_gradients(coords: np.ndarray, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -35,7 +20,7 @@ def world_gradients(coords: np.ndarray, points: np.ndarray) -> tuple[np.ndarray,
     Raises :class:`MeshingError` if any det J <= 0 (inverted or degenerate element).
     """
     coords = np.asarray(coords, dtype=np.float64)
-    dn_dxi = reference_gradients(points)                            # (q, a, j)
+    dn_dxi = shape_gradients(points)                                # (q, a, j)
     jac = coords.swapaxes(1, 2)[:, None] @ dn_dxi[None]             # (e, q, i, j) dx_i/dxi_j
     cof = np.stack([np.cross(jac[..., 1], jac[..., 2]),             # (e, q, 3 rows of adj^T)
                     np.cross(jac[..., 2], jac[..., 0]),
@@ -51,7 +36,7 @@ def world_gradients(coords: np.ndarray, points: np.ndarray) -> tuple[np.ndarray,
 
 def gauss_gradients(coords: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """:func:`world_gradients` at the eight Gauss points (e, 8, 8, 3), det J (e, 8)."""
-    return world_gradients(coords, GAUSS)
+    return world_gradients(coords, GAUSS_POINTS)
 
 
 def centroid_gradients(coords: np.ndarray) -> np.ndarray:

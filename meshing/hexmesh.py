@@ -76,6 +76,7 @@ from myomesh.imaging.volume import LabelEntry, LabelMap
 from myomesh.meshing.hexfaces import face_edges
 from myomesh.meshing.surface import TAUBIN_LAMBDA, TAUBIN_MU, umbrella_operator
 from myomesh.errors import ConfigError, MeshingError
+from myomesh.hex8_reference import XI
 from myomesh.mesh import Mesh
 
 log = logging.getLogger(__name__)
@@ -84,9 +85,9 @@ PARTIAL_VOLUME_RULES = ("majority", "centre")
 INTERFACE_MODES = ("separate", "conforming")
 MIN_SCALED_JACOBIAN = 0.2
 
-# Corner offsets (8, 3) in VTK HEXAHEDRON order, and the mirrored order for det(direction) < 0.
-HEX_CORNERS = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0],
-                        [0, 0, 1], [1, 0, 1], [1, 1, 1], [0, 1, 1]], dtype=np.int64)
+# Corner offsets (8, 3) in voxels, 0 or 1, in VTK HEXAHEDRON order (the reference element's
+# corners mapped from [-1, 1] to [0, 1]), and the mirrored order for det(direction) < 0.
+HEX_CORNERS = ((XI + 1) // 2).astype(np.int64)
 HEX_CORNERS_MIRRORED = HEX_CORNERS[:, [1, 0, 2]]
 _CHUNK_VOXELS = 1 << 24
 _TIE = 1e-6  # fractions closer than this to min_fraction are ties

@@ -54,7 +54,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numba import njit, prange
 
-from myomesh.meshing.hexbasis import GAUSS, XI, reference_gradients
+from myomesh.hex8_reference import DN_GAUSS, XI
 
 DBL_MAX = 1.0e30  # VERDICT_DBL_MAX
 DBL_MIN = 1.0e-30  # VERDICT_DBL_MIN
@@ -70,7 +70,6 @@ _FACES = np.array([[0, 1, 5, 4], [1, 2, 6, 5], [2, 3, 7, 6], [3, 0, 4, 7], [3, 2
 _CROSS_SIGNS = np.array([[1, -1, 1, -1, 1, -1, 1, -1],
                          [1, -1, -1, 1, -1, 1, 1, -1],
                          [1, 1, -1, -1, -1, -1, 1, 1]], dtype=np.float64)  # (3, a)
-_DN_GAUSS = reference_gradients(GAUSS)  # (8, 8, 3) [q, a, k] at the 2x2x2 Gauss points
 THREAD_BLOCK = 256  # hexes per parallel work item (one scratch allocation each)
 
 # Verdict's acceptable ranges for hexahedra (SAND2007-2853, table of hex metrics; the same as
@@ -338,7 +337,7 @@ def _gauss_columns(x, q, cols):
         for i in range(3):
             s = 0.0
             for a in range(8):
-                s += x[a, i] * _DN_GAUSS[q, a, k]
+                s += x[a, i] * DN_GAUSS[q, a, k]
             cols[k, i] = s
 
 
@@ -361,7 +360,7 @@ def _dimension_and_distortion(x, det, cols, grad, out, e):
             c1 = u[2] * v[0] - u[0] * v[2]
             c2 = u[0] * v[1] - u[1] * v[0]
             for a in range(8):
-                w = _DN_GAUSS[q, a, k]
+                w = DN_GAUSS[q, a, k]
                 grad[a, 0] += c0 * w
                 grad[a, 1] += c1 * w
                 grad[a, 2] += c2 * w

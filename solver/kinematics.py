@@ -1,15 +1,8 @@
-"""Isoparametric 8-node hexahedron kinematics: shape functions, 2x2x2 Gauss rule, F, E, Cauchy.
+"""Isoparametric 8-node hexahedron kinematics: reference gradients, F, E, Cauchy stress.
 
-Node order is VTK/meshio (drawn in :mod:`myomesh.mesh` and in :mod:`solver.elements.hex8`);
-node ``a`` sits at local coordinates ``NODE_SIGNS[a]`` in ``[-1, 1]^3``.
-
-Trilinear shape functions and their local gradients::
-
-    N_a(xi) = 1/8 (1 + s_a0 xi0)(1 + s_a1 xi1)(1 + s_a2 xi2)
-    dN_a/dxi_j = 1/8 s_aj prod_{m != j} (1 + s_am xi_m)
-
-Gauss rule: points ``xi = +-1/sqrt(3)`` in each direction, weights 1 (the rule integrates
-trilinear-squared integrands such as the mass matrix exactly). Reference gradients
+The reference element (VTK node order, corners, shape functions, the 2x2x2 Gauss rule with
+weights 1) is :mod:`myomesh.hex8_reference`; its ``DN_GAUSS`` (8,8,3) q a j holds the
+parametric gradients ``dN_a/dxi_j`` at the Gauss points. Reference gradients
 ``G_aJ = dN_a/dX_J = dN_a/dxi_j (J^-1)_jJ`` with the Jacobian ``J_ij = sum_a X_ai dN_a/dxi_j``.
 
 Deformation gradient ``F = I + sum_a u_a (x) G_a``; Green-Lagrange strain ``E = (F^T F - I)/2``;
@@ -21,31 +14,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-NODE_SIGNS = np.array([[-1, -1, -1], [1, -1, -1], [1, 1, -1], [-1, 1, -1],
-                       [-1, -1, 1], [1, -1, 1], [1, 1, 1], [-1, 1, 1]], dtype=np.float64)  # (8,3)
-GAUSS_POINTS = NODE_SIGNS / np.sqrt(3.0)                                   # (8,3) q j
-GAUSS_WEIGHTS = np.ones(8)                                                 # (8,) q
-
-
-def shape_functions(xi: np.ndarray) -> np.ndarray:
-    """Trilinear shape functions at local points ``xi`` (P,3) -> (P,8)."""
-    xi = np.atleast_2d(xi)                                                 # (P,3)
-    return np.prod(1.0 + xi[:, None, :] * NODE_SIGNS[None], axis=2) / 8.0  # (P,8)
-
-
-def shape_gradients(xi: np.ndarray) -> np.ndarray:
-    """Local gradients ``dN_a/dxi_j`` at points ``xi`` (P,3) -> (P,8,3)."""
-    xi = np.atleast_2d(xi)                                                 # (P,3)
-    factors = 1.0 + xi[:, None, :] * NODE_SIGNS[None]                      # (P,8,3)
-    grads = np.empty(factors.shape)                                        # (P,8,3)
-    for j in range(3):
-        others = [m for m in range(3) if m != j]
-        grads[:, :, j] = NODE_SIGNS[None, :, j] * factors[:, :, others[0]] * \
-            factors[:, :, others[1]] / 8.0
-    return grads
-
-
-DN_GAUSS = shape_gradients(GAUSS_POINTS)                                   # (8,8,3) q a j
+from myomesh.hex8_reference import DN_GAUSS
 
 
 def reference_gradients(Xe: np.ndarray, dN: np.ndarray = DN_GAUSS) -> tuple[np.ndarray, np.ndarray]:

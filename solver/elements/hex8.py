@@ -84,8 +84,8 @@ import numpy as np
 from numba import njit, prange
 
 from myomesh.errors import SolverError
-from myomesh.solver.kinematics import (DN_GAUSS, GAUSS_WEIGHTS, cauchy_stress, deformation_at,
-                               gradients_at, inv3)
+from myomesh.hex8_reference import DN_GAUSS, GAUSS_WEIGHTS
+from myomesh.solver.kinematics import cauchy_stress, deformation_at, gradients_at, inv3
 from myomesh.solver.materials.base import Material, PointContext
 from myomesh.solver.materials.elastic import elastic_point_tangent as _point_tangent
 

@@ -9,10 +9,11 @@ from scipy.integrate import dblquad
 from elements_helpers import (UNIT_CUBE, distorted_hex, distorted_patch, fd_tangent, grid_mesh,
                               newton_solve)
 from myomesh.errors import SolverError
+from myomesh.hex8_reference import (DN_GAUSS, GAUSS_POINTS, GAUSS_WEIGHTS, XI, shape_functions,
+                                    shape_gradients)
 from myomesh.solver.assembly import Assembler
 from myomesh.solver.elements.hex8 import Hex8Block
-from myomesh.solver.kinematics import (DN_GAUSS, GAUSS_POINTS, GAUSS_WEIGHTS, NODE_SIGNS,
-                               reference_gradients, shape_functions, shape_gradients)
+from myomesh.solver.kinematics import reference_gradients
 from myomesh.solver.materials.registry import make_material
 
 
@@ -23,7 +24,7 @@ def material(name="neo_hookean", **values):
 
 def test_nodality_partition_of_unity_and_gradient_sum():
     # N_a(xi_b) = delta_ab exactly; sum_a N_a = 1 and sum_a dN_a = 0 to rounding anywhere.
-    assert np.allclose(shape_functions(NODE_SIGNS), np.eye(8), atol=1e-15)
+    assert np.allclose(shape_functions(XI), np.eye(8), atol=1e-15)
     xi = np.random.default_rng(0).uniform(-1, 1, size=(50, 3))
     assert np.allclose(shape_functions(xi).sum(axis=1), 1.0, atol=1e-14)
     assert np.allclose(shape_gradients(xi).sum(axis=1), 0.0, atol=1e-14)
