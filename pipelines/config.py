@@ -119,20 +119,23 @@ class StudyConfig:
     source: str | None = None
 
 
-# Keys that moved into the elbow experiment's section (docs/config.md).
+# Keys of earlier configs that moved into the elbow experiment's section (docs/config.md).
 _MOVED = {"protocol": "experiment.protocol", "model.muscle": "experiment.muscle",
           "model.joint": "experiment.joint"}
+
+
+def _refuse_moved(s: Section) -> None:
+    for old, new in _MOVED.items():
+        parent, _, key = old.rpartition(".")
+        if s.path == parent and s.has(key):
+            raise s.error(key, f"{old} is now {new} (the elbow experiment's own section; "
+                               f"docs/config.md)")
 
 
 def load_config(path: str | os.PathLike | None) -> StudyConfig:
     """Parse a study YAML/JSON (``None`` -> all defaults). Raises :class:`ConfigError`."""
     root = Section({}, None) if path is None else Section.load(path)
-    for old, new in _MOVED.items():
-        parent, _, key = old.rpartition(".")
-        holder = root.raw(parent, {}) if parent else root.raw(key, None) and {key: None}
-        if isinstance(holder, dict) and key in holder:
-            raise root.error(old.split(".")[0], f"{old} is now {new} (the elbow experiment's "
-                                                f"own section; docs/config.md)")
+    _refuse_moved(root)
     cfg = StudyConfig(
         input=_input(root.section("input", {})),
         segment=_segment(root.section("segment", {})),
@@ -186,6 +189,7 @@ def _mesh(s: Section) -> MeshConfig:
 
 
 def _model(s: Section) -> ModelConfig:
+    _refuse_moved(s)
     b = s.section("bone", {})
     bone = BoneConfig(
         youngs_modulus_mpa=b.number("youngs_modulus_mpa", tissue.BONE_YOUNGS_MODULUS_MPA,

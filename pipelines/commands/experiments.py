@@ -16,10 +16,9 @@ def add_arguments(parser) -> None:
 
 def run(args) -> int:
     for name, value in available().items():
-        try:
-            summary = load_experiment(name)[0].summary
-        except MyomeshError as exc:
-            summary = f"cannot be loaded: {exc}"
         default = " (default)" if name == DEFAULT else ""
-        print(f"{name}{default}: {summary}  [{value}]")
+        try:
+            print(f"{name}{default}: {load_experiment(name)[0].summary}  [{value}]")
+        except MyomeshError as exc:
+            print(f"{name}{default}: {exc}")
     return 0

@@ -8,7 +8,7 @@ import pytest
 
 from myomesh.errors import ConfigError
 from myomesh.pipelines.cli import main
-from myomesh.pipelines.config import TEMPLATE, StudyConfig, load_config, stage_parameters
+from myomesh.pipelines.config import StudyConfig, load_config, stage_parameters, template
 
 
 def write(tmp_path, text, name="study.yaml"):
@@ -21,19 +21,21 @@ def test_no_config_is_all_defaults():
     cfg = load_config(None)
     assert cfg == StudyConfig()
     # prestretch = fibre length at extension / optimal length (Murray et al. 2000 numbers)
-    assert cfg.model.muscle.prestretch == pytest.approx(164.0 / 128.0, rel=1e-12)
+    assert cfg.experiment.name == "elbow"
+    assert cfg.experiment.config.muscle.prestretch == pytest.approx(164.0 / 128.0, rel=1e-12)
 
 
 def test_template_parses_to_the_defaults(tmp_path):
-    cfg = load_config(write(tmp_path, TEMPLATE))
+    cfg = load_config(write(tmp_path, template()))
     assert dataclasses.replace(cfg, source=None) == StudyConfig()
 
 
 def test_partial_override_keeps_other_defaults(tmp_path):
     cfg = load_config(write(tmp_path, "mesh:\n  element_size_mm: 7\n"
-                                      "protocol:\n  angular_speed_deg_s: 5\n"))
+                                      "experiment:\n  protocol:\n    angular_speed_deg_s: 5\n"))
     assert cfg.mesh.element_size_mm == 7.0
-    assert cfg.protocol.angular_speed_deg_s == 5.0
+    assert cfg.experiment.config.protocol.angular_speed_deg_s == 5.0
+    assert cfg.experiment.config.muscle == StudyConfig().experiment.config.muscle
     assert cfg.model == StudyConfig().model
 
 
@@ -45,19 +47,45 @@ def test_stage_parameters_separate_stages(tmp_path):
     assert differs == ["mesh"]
 
 
+@pytest.mark.parametrize("text, stages", [
+    ("experiment:\n  protocol:\n    flex_to_deg: 120\n", ["model", "solve", "report"]),
+    ("experiment:\n  muscle:\n    kind: truss1d\n", ["mesh", "model", "solve", "report"]),
+    ("model:\n  bone:\n    youngs_modulus_mpa: 15000\n", ["model", "report"]),
+    ("model:\n  tendon:\n    youngs_modulus_mpa: 1000\n", ["mesh", "model", "report"]),
+])
+def test_experiment_keys_rerun_only_what_uses_them(tmp_path, text, stages):
+    """The experiment's section reaches the keys of the stages after the mesh; the mesh key
+    sees only what the experiment says the meshing needs (the 3-D biceps' meshed tendon)."""
+    base = load_config(None)
+    changed = load_config(write(tmp_path, text))
+    differs = [s for s in ("ingest", "segment", "mesh", "qa", "model", "solve", "report")
+               if stage_parameters(base, s) != stage_parameters(changed, s)]
+    assert differs == stages
+
+
 @pytest.mark.parametrize("text, where, problem", [
     ("mesh:\n  element_size: 3\n", "mesh.element_size", "unknown key"),
     ("mesh:\n  element_size_mm: -1\n", "mesh.element_size_mm", "must be > 0"),
     ("mesh:\n  element_size_mm: fine\n", "mesh.element_size_mm", "expected a number"),
     ("segment:\n  use: oracle\n", "segment.use", "must be one of"),
-    ("model:\n  muscle:\n    kind: spring\n", "model.muscle.kind", "must be one of"),
-    ("model:\n  muscle:\n    fibre_length_at_extension_mm: 400\n",
-     "model.muscle.fibre_length_at_extension_mm", "outside the physiological"),
-    ("model:\n  joint:\n    axis: [[0, 0, 0]]\n", "model.joint.axis", "expected two points"),
-    ("model:\n  joint:\n    axis: [[0, 0, 0], [0, 0, 0]]\n", "model.joint.axis", "coincide"),
-    ("model:\n  joint:\n    hand: [1, 2]\n", "model.joint.hand", "expected a point"),
-    ("protocol:\n  return_to_deg: 140\n", "protocol.return_to_deg", "must be below"),
-    ("protocol:\n  steps_flex: 2.5\n", "protocol.steps_flex", "whole number"),
+    ("experiment:\n  muscle:\n    kind: spring\n", "experiment.muscle.kind", "must be one of"),
+    ("experiment:\n  muscle:\n    fibre_length_at_extension_mm: 400\n",
+     "experiment.muscle.fibre_length_at_extension_mm", "outside the physiological"),
+    ("experiment:\n  joint:\n    axis: [[0, 0, 0]]\n", "experiment.joint.axis",
+     "expected two points"),
+    ("experiment:\n  joint:\n    axis: [[0, 0, 0], [0, 0, 0]]\n", "experiment.joint.axis",
+     "coincide"),
+    ("experiment:\n  joint:\n    hand: [1, 2]\n", "experiment.joint.hand", "expected a point"),
+    ("experiment:\n  protocol:\n    return_to_deg: 140\n", "experiment.protocol.return_to_deg",
+     "must be below"),
+    ("experiment:\n  protocol:\n    steps_flex: 2.5\n", "experiment.protocol.steps_flex",
+     "whole number"),
+    ("experiment:\n  imaged_angle_deg: 200\n", "experiment.imaged_angle_deg", "must be <="),
+    ("experiment:\n  name: knee\n", "experiment.name", "unknown experiment 'knee'"),
+    ("experiment:\n  name: elbow\n  torque: 3\n", "experiment.torque", "unknown key"),
+    ("protocol:\n  return_to_deg: 20\n", "protocol", "protocol is now experiment.protocol"),
+    ("model:\n  muscle:\n    kind: truss1d\n", "model.muscle",
+     "model.muscle is now experiment.muscle"),
     ("report:\n  render_3d: maybe\n", "report.render_3d", "expected true or false"),
     ("mesh: [1, 2]\n", "mesh", "expected a mapping"),
     ("mesh:\n  element_size_mm: [\n", "", "malformed YAML"),
@@ -86,7 +114,7 @@ def test_missing_config_file(tmp_path, capsys):
 def test_config_init_writes_template_atomically(tmp_path, capsys):
     target = tmp_path / "study.yaml"
     assert main(["config", "init", str(target)]) == 0
-    assert target.read_text() == TEMPLATE
+    assert target.read_text() == template()
     assert [p.name for p in tmp_path.iterdir()] == ["study.yaml"]      # no temporaries left
     assert main(["config", "init", str(target)]) == 2                 # refuses to overwrite
     assert "already exists" in capsys.readouterr().err

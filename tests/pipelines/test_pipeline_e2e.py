@@ -121,8 +121,8 @@ def test_run_killed_mid_stage_resumes(tiny_config, tmp_path):
     """SIGKILL a real ``myomesh run`` while its mesh stage is being written; the next run
     removes the leftovers, keeps ingest and segment, and redoes the mesh stage only."""
     out = tmp_path / "out"
-    proc = subprocess.Popen([sys.executable, "-m", "myomesh.pipelines.cli", "run", PHANTOM, "--out",
-                             str(out), "--config", str(tiny_config), "--until", "mesh"],
+    proc = subprocess.Popen([sys.executable, "-m", "myomesh.pipelines.cli", "run", PHANTOM,
+                             "--out", str(out), "--config", str(tiny_config), "--until", "mesh"],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.time() + 120
     try:
@@ -142,13 +142,13 @@ def test_run_killed_mid_stage_resumes(tiny_config, tmp_path):
 
 
 def test_truss1d_option_runs_the_paper_line_muscle(tiny_config, tmp_path):
-    """The paper's 1-D Hill truss (model.muscle.kind: truss1d) on the tiny phantom: over the
+    """The paper's 1-D Hill truss (experiment.muscle.kind: truss1d) on the tiny phantom: over the
     return the reaction moment equals the moment of the muscle line's forces on the radius
     (1 % of the peak), the muscle pulls and flexes the elbow, and its torque has the paper's
     shape too (peak in 70-115 deg, lower at both ends)."""
     config = tmp_path / "truss1d.yaml"
     config.write_text(tiny_config.read_text()
-                      + "model:\n  muscle: {kind: truss1d}\nreport:\n  render_3d: false\n")
+                      + "  muscle: {kind: truss1d}\nreport:\n  render_3d: false\n")
     out = tmp_path / "out"
     run_pipeline(PHANTOM, out, load_config(config))
     t = torque_rows(out)
@@ -163,7 +163,7 @@ def test_truss1d_option_runs_the_paper_line_muscle(tiny_config, tmp_path):
 
 
 def test_hex3d_biceps_architecture_tendons_and_fibre_field(demo_run):
-    """The default biceps, 3-D Hill hexes (model.muscle.kind: hex3d): the muscle pulls and
+    """The default biceps, 3-D Hill hexes (experiment.muscle.kind: hex3d): the muscle pulls and
     flexes the elbow at every return point; the fusiform architecture and the tendon trusses
     at its end faces are as built; no fleshy element leaves Gordon's curve at the end of the
     eccentric return."""
@@ -175,7 +175,7 @@ def test_hex3d_biceps_architecture_tendons_and_fibre_field(demo_run):
     assert arm_info["muscle_kind"] == "hex3d"
     assert "biceps_tendon_proximal" in arm_info["springs"]
     # the fusiform architecture: a fleshy part as long as the fibres, in zones holding the
-    # smallest section's fibres (pipelines/architecture.py); its tendinous ends are left out
+    # smallest section's fibres (the elbow experiment's architecture.py); its tendinous ends are left out
     # and the tendon trusses hold the fleshy part's end faces
     a = arm_info["architecture"]
     mesh = read_mesh(out / "stages" / "model" / "mesh.vtu")

@@ -46,21 +46,23 @@ def test_report_renders_in_headless_chromium(demo_run, tmp_path):
 def test_report_json_holds_the_figures(demo_run):
     out, _ = demo_run
     report = json.loads((out / "stages" / "report" / "report.json").read_text())
+    experiment = report["experiment"]
+    assert experiment["name"] == "elbow"
     assert set(report["segmentation"]["dice"]) >= {"humerus", "radius", "ulna", "biceps"}
     assert report["segmentation"]["dice"]["biceps"] >= 0.90
-    assert 70.0 <= report["torque"]["peak_angle_deg"] <= 115.0
-    assert report["validation"]["rows"][2] == ["shape verdict", "PASS"]
+    assert 70.0 <= experiment["solve"]["peak_angle_deg"] <= 115.0
+    assert experiment["validation"]["rows"][2] == ["shape verdict", "PASS"]
     csv_rows = (out / "stages" / "solve" / "torque_angle.csv").read_text().splitlines()[1:]
-    assert len(report["torque_angle"]["angle_deg"]) == len(csv_rows) >= 6   # every return point
+    assert len(experiment["torque_angle"]["angle_deg"]) == len(csv_rows) >= 6   # every return point
     # the error against the tabulated reference uses the run's own curve: recompute one number
-    buch = report["validation"]["errors"][0]
+    buch = experiment["validation"]["errors"][0]
     assert buch["file"] == "elbow_flexion_buchanan.csv"
     good = buch["30-110 deg"]
     assert good["points"] == 9                     # 30..110 deg inside the return from 25 deg
-    angle, torque = (np.array(report["torque_angle"][k]) for k in ("angle_deg",
+    angle, torque = (np.array(experiment["torque_angle"][k]) for k in ("angle_deg",
                                                                    "torque_reaction_nm"))
     order = np.argsort(angle)
     assert good["model_at_ref_peak_nm"] == pytest.approx(
         np.interp(good["ref_peak_angle_deg"], angle[order], torque[order]), rel=1e-12)
     assert any(k.startswith("Buchanan") and "RMS error" in k
-               for k, _ in report["validation"]["rows"])
+               for k, _ in experiment["validation"]["rows"])

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from myomesh.configio import Section
+from myomesh.configio import Section, check_number
 from myomesh.errors import ConfigError
 
 
@@ -77,7 +77,7 @@ def configure(s: Section) -> ElbowConfig:
     """Parse the ``experiment`` section (its ``name`` already read). Raises ConfigError."""
     angle = s.raw("imaged_angle_deg", None)
     if angle is not None:
-        angle = s.number("imaged_angle_deg", minimum=0.0, maximum=150.0)
+        angle = check_number(angle, s.error_at("imaged_angle_deg"), minimum=0.0, maximum=150.0)
     out = ElbowConfig(muscle=_muscle(s.section("muscle", {})), joint=_joint(s.section("joint", {})),
                       imaged_angle_deg=angle, protocol=_protocol(s.section("protocol", {})))
     s.done()

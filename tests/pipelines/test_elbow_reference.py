@@ -1,4 +1,5 @@
-"""The experimental reference (data/reference/) and the error of a model curve against it.
+"""The elbow experiment's experimental reference (its data/ folder) and the error of a model
+curve against it.
 
 The error metrics are checked against closed forms: a model that is the reference scaled by s
 has relative errors s - 1 everywhere; a model that is the reference plus c has an RMS error c;
@@ -12,9 +13,9 @@ import numpy as np
 import pytest
 
 from myomesh.errors import ConfigError, InputError
-from myomesh.pipelines.reference import (REFERENCE_FILE, comparison_figure, curve_errors,
+from myomesh.pipelines.experiments.elbow.reference import (REFERENCE_FILE, comparison_figure, curve_errors,
                                  load_reference, read_table)
-from myomesh.pipelines.report import validation
+from myomesh.pipelines.experiments.elbow.report import validation
 
 RETURN_ANGLES = np.arange(125.0, 24.0, -10.0)        # the demo's return points, 125 -> 25 deg
 

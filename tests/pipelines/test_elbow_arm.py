@@ -7,8 +7,8 @@ import pytest
 
 from myomesh.errors import InputError
 from myomesh.mesh import Mesh
-from myomesh.pipelines import arm
-from myomesh.pipelines.config import JointConfig, ProtocolConfig
+from myomesh.pipelines.experiments.elbow import arm
+from myomesh.pipelines.experiments.elbow.config import JointConfig, ProtocolConfig
 
 
 def box_hexes(origin, n, h, start):
@@ -92,7 +92,7 @@ def test_arm_sets_and_submesh():
     # the shoulder is the proximal 15 % of the humerus reach, far from the elbow
     reach = np.linalg.norm(mesh.nodes[sets["shoulder"]], axis=1)
     assert reach.min() >= 0.85 * np.linalg.norm(mesh.nodes[sets["humerus_nodes"]], axis=1).max()
-    sub = arm.submesh(mesh, ["humerus", "radius", "ulna"], [], sets)
+    sub = arm.arm_part(mesh, ["humerus", "radius", "ulna"], [], sets)
     sub.validate()
     assert sub.n_hexes == mesh.n_hexes - len(mesh.hex_sets["biceps"])
     assert np.allclose(sub.nodes[sub.node_sets["hand"][0]], mesh.nodes[sets["hand"][0]])
@@ -139,7 +139,7 @@ def test_fleshy_arm_hangs_the_fleshy_part_on_tendon_trusses_at_its_end_faces():
     the distal tendon is 9 trusses from the 3 x 3 face nodes at z = 30 to the radius node the
     mesh's truss reached, each 1/9 of the face's 100 mm²; the proximal face is the 9 nodes at
     z = 60, and the anchor lies 90 mm beyond the label's proximal end (its 15 %: z = 65, 70)."""
-    from myomesh.pipelines.architecture import Architecture
+    from myomesh.pipelines.experiments.elbow.architecture import Architecture
     mesh = toy_arm()
     frame = arm.elbow_frame(LANDMARKS, JointConfig(), mesh, 0.0, "toy")
     mesh.node_sets["biceps_proximal_end"] = arm.proximal_end_nodes(mesh, frame, 0.15)
@@ -210,7 +210,7 @@ def test_fusiform_architecture_fleshy_window_fibre_area_and_zones():
     window (26 mm of fibre) with the largest smallest section is the 3-2-3 run (smallest 16
     mm²); the 1x1 ends are tendinous; the 3x3 sections hold 16/36 = 0.444 of the fibres
     (rounded to ZONE_STEP 0.05: 0.45), the 2x2 section all of them."""
-    from myomesh.pipelines.architecture import fusiform_architecture
+    from myomesh.pipelines.experiments.elbow.architecture import fusiform_architecture
     mesh = stacked_muscle([(1, 3), (3, 6), (2, 1), (3, 6), (1, 4)], 2.0)
     a = fusiform_architecture(mesh, "biceps", 26.0, 2.0)
     assert a.summary["fibre_area_mm2"] == pytest.approx(16.0)
@@ -227,7 +227,7 @@ def test_fusiform_architecture_fleshy_window_fibre_area_and_zones():
 
 
 def test_fusiform_architecture_of_a_label_shorter_than_its_fibres_is_all_fleshy():
-    from myomesh.pipelines.architecture import fusiform_architecture
+    from myomesh.pipelines.experiments.elbow.architecture import fusiform_architecture
     mesh = stacked_muscle([(2, 5)], 1.0)
     a = fusiform_architecture(mesh, "biceps", 164.0, 1.0)
     assert len(a.tendinous) == 0 and list(a.zones) == ["biceps_zone_100"]
@@ -239,7 +239,7 @@ def test_fibre_area_of_a_section_counts_the_fibres_obliquity():
     tilted 60° from its axis: those sections pull along the axis with cos² 60° = 1/4 of their
     area (1 mm²), so they set the fibre area, hold all the fibres (r = 1), and the straight
     sections hold 1/4 of theirs: every section's axial capacity sum(r V cos²) / h is 1 mm²."""
-    from myomesh.pipelines.architecture import fusiform_architecture, sections
+    from myomesh.pipelines.experiments.elbow.architecture import fusiform_architecture, sections
     mesh = stacked_muscle([(2, 10)], 1.0)
     z = mesh.nodes[mesh.hexes].mean(axis=1)[:, 2]
     tilted = z > 8.0
