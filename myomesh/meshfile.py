@@ -76,14 +76,19 @@ def write_mesh(path: str | os.PathLike, mesh: Mesh) -> Path:
 
 def read_mesh(path: str | os.PathLike) -> Mesh:
     """Read a mesh written by :func:`write_mesh` (or any meshio file of hexes and lines)."""
+    return from_meshio(read_meshio(path), where=path)
+
+
+def read_meshio(path: str | os.PathLike) -> meshio.Mesh:
+    """:func:`meshio.read` of any file; raises :class:`InputError` naming the file when it is
+    missing or unreadable."""
     path = Path(path)
     if not path.is_file():
         raise InputError("mesh file not found", where=path)
     try:
-        m = meshio.read(path)
+        return meshio.read(path)
     except (Exception, SystemExit) as exc:  # meshio raises many types, and exits on bad XML
         raise InputError(f"cannot read mesh: {exc or type(exc).__name__}", where=path) from None
-    return from_meshio(m, where=path)
 
 
 def from_meshio(m: meshio.Mesh, where: str | os.PathLike | None = None) -> Mesh:

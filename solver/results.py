@@ -13,18 +13,28 @@ Layout of the output folder (see docs/deck.md, "Output folder")::
                             and M_<joint> about the axis of each hinge joint
     elements.csv            per converged increment and truss/spring element: axial force (N)
     convergence.log         every Newton attempt and iteration (‖R‖, energy), cut-backs
-    manifest.json           complete flag, error, files, counts
+    manifest.json           complete flag, error, files, counts, and per frame its time, file
+                            and step
 
 Every file goes through :mod:`myomesh.atomic` and stays inside the output folder. Frames and
 the log are written as the solve goes; the CSVs, the collection and the manifest at the end —
 on failure too, with ``complete: false`` in the manifest.
+
+:func:`read_frames` reads the frames of such a folder back (for plots and post-processing)::
+
+    frames = read_frames("out/")
+    frames[-1].time, frames[-1].step      # s, 0-based step index
+    frames[-1].displacement               # (n, 3) mm
+    frames[-1].hex_data["cauchy"]         # (m, 9) MPa, 3x3 row-major
 """
 
 from __future__ import annotations
 
 import csv
 import io
+import json
 import os
+from dataclasses import dataclass
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
@@ -33,6 +43,11 @@ import numpy as np
 
 import myomesh
 from myomesh.atomic import atomic_path, inside, write_json, write_text
+from myomesh.errors import InputError
+from myomesh.meshfile import read_meshio
+
+# meshio cell type of the frames -> the Mesh's element kind
+_CELL_KINDS = {"hexahedron": "hex", "line": "truss"}
 
 
 class ResultsWriter:
@@ -42,7 +57,7 @@ class ResultsWriter:
         self.out_dir = Path(out_dir)
         self.system = system
         self.reaction_sets = reaction_sets      # name -> (point (3,), axis (3,) | None)
-        self.frames: list[tuple[float, str]] = []
+        self.frames: list[tuple[float, str, int]] = []    # (time s, file, step index)
         self.rows: list[list] = []
         self.element_rows: list[list] = []
         self.log_lines: list[str] = []
@@ -58,12 +73,13 @@ class ResultsWriter:
             old.unlink()
 
     # -- per increment ------------------------------------------------------------------------
-    def frame(self, t: float, u: np.ndarray, states: list) -> None:
-        """Write one VTU frame of the state (u (3n,), committed states) at time t."""
+    def frame(self, step: int, t: float, u: np.ndarray, states: list) -> None:
+        """Write one VTU frame of the state (u (3n,), committed states) at time t of step
+        ``step`` (0-based; the reference frame at t = 0 belongs to step 0)."""
         name = f"frames/frame_{len(self.frames):04d}.vtu"
         with atomic_path(inside(self.out_dir, name)) as tmp:
             meshio.write(tmp, self._frame_mesh(t, u, states), file_format="vtu")
-        self.frames.append((t, name))
+        self.frames.append((t, name, step))
 
     def record(self, step: int, t: float, iterations: int, u: np.ndarray, f_int: np.ndarray,
                f_ext: np.ndarray, states: list) -> tuple[dict, dict]:
@@ -102,7 +118,7 @@ class ResultsWriter:
     # -- at the end -----------------------------------------------------------------------------
     def finish(self, complete: bool, error: str | None, summary: dict) -> list[str]:
         """Write the collection, CSVs, log and manifest; return the output file names."""
-        files = [name for _, name in self.frames]
+        files = [name for _, name, _ in self.frames]
         write_text(inside(self.out_dir, "results.pvd"), self._pvd())
         write_text(inside(self.out_dir, "reactions.csv"), _csv(self._reaction_header(), self.rows))
         write_text(inside(self.out_dir, "elements.csv"), _csv(
@@ -111,7 +127,8 @@ class ResultsWriter:
         files += ["results.pvd", "reactions.csv", "elements.csv", "convergence.log"]
         write_json(inside(self.out_dir, "manifest.json"), {
             "tool": f"myomesh {myomesh.__version__} solve", "complete": complete, "error": error,
-            "files": files, "frames": [{"time": t, "file": n} for t, n in self.frames],
+            "files": files,
+            "frames": [{"time": t, "file": n, "step": s} for t, n, s in self.frames],
             "reaction_sets": {k: {"point": p, "axis": a} for k, (p, a) in
                               self.reaction_sets.items()},
             **summary})
@@ -166,9 +183,66 @@ class ResultsWriter:
                  '<VTKFile type="Collection" version="0.1" byte_order="LittleEndian">',
                  "  <Collection>"]
         lines += [f'    <DataSet timestep="{t!r}" group="" part="0" file={quoteattr(n)}/>'
-                  for t, n in self.frames]
+                  for t, n, _ in self.frames]
         lines += ["  </Collection>", "</VTKFile>"]
         return "\n".join(lines) + "\n"
+
+
+@dataclass
+class Frame:
+    """One frame of a solve's output folder (:func:`read_frames`).
+
+    ``point_data`` holds every point array of the VTU (``displacement`` among them);
+    ``hex_data`` and ``truss_data`` the cell arrays of the hexahedra and of the trusses, named
+    as in the frame files (``cauchy`` (m, 9) MPa row-major, ``fibre_stretch``,
+    ``active_stress`` MPa, ``activation``, ``block``, ``axial_force`` N ...).
+    """
+
+    time: float                                 # s
+    step: int | None                            # 0-based step index; None if not recorded
+    file: Path
+    nodes: np.ndarray                           # (n, 3) mm, reference positions
+    displacement: np.ndarray                    # (n, 3) mm
+    point_data: dict[str, np.ndarray]           # name -> (n, ...)
+    hex_data: dict[str, np.ndarray]             # name -> (m, ...)
+    truss_data: dict[str, np.ndarray]           # name -> (t, ...)
+
+
+def read_frames(folder: str | os.PathLike) -> list[Frame]:
+    """The frames of the solve output ``folder``, in the order written (frame 0 is the
+    reference state at t = 0), as listed by its ``manifest.json``.
+
+    Raises :class:`InputError` naming the file when the manifest is missing or unreadable or a
+    frame file cannot be read.
+    """
+    folder = Path(folder)
+    manifest = folder / "manifest.json"
+    try:
+        entries = json.loads(manifest.read_text(encoding="utf-8"))["frames"]
+        listed = [(float(e["time"]), str(e["file"]), e.get("step")) for e in entries]
+    except FileNotFoundError:
+        raise InputError("no manifest.json: not the output folder of a solve",
+                         where=folder) from None
+    except (OSError, UnicodeDecodeError, ValueError, KeyError, TypeError, AttributeError) as exc:
+        raise InputError(f"cannot read the frame list: {exc}", where=manifest) from None
+    return [_read_frame(inside(folder, name), time, step) for time, name, step in listed]
+
+
+def _read_frame(path: Path, time: float, step: int | None) -> Frame:
+    mesh = read_meshio(path)
+    if "displacement" not in mesh.point_data:
+        raise InputError("not a solver frame: no point data 'displacement'", where=path)
+    unknown = [block.type for block in mesh.cells if block.type not in _CELL_KINDS]
+    if unknown:
+        raise InputError(f"not a solver frame: cells of type {unknown[0]!r}", where=path)
+    cells: dict[str, dict[str, np.ndarray]] = {"hex": {}, "truss": {}}
+    for key, blocks in mesh.cell_data.items():
+        for block, values in zip(mesh.cells, blocks):
+            cells[_CELL_KINDS[block.type]][key] = values
+    return Frame(time=time, step=None if step is None else int(step), file=path,
+                 nodes=mesh.points, displacement=mesh.point_data["displacement"],
+                 point_data=dict(mesh.point_data), hex_data=cells["hex"],
+                 truss_data=cells["truss"])
 
 
 def _csv(header: list[str], rows: list[list]) -> str:

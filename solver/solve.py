@@ -99,7 +99,7 @@ def solve(model: Model, out_dir: str | os.PathLike, progress: bool = True) -> Re
     attempts: list[dict] = []
     u = np.zeros(system.n_dofs)  # (3n,)
     states = system.initial_states()
-    writer.frame(0.0, u, states)
+    writer.frame(0, 0.0, u, states)
     bar = _Progress(progress, model.steps[-1].t_end)
     t_start = 0.0
     amg, amg_free = None, None
@@ -136,7 +136,7 @@ def solve(model: Model, out_dir: str | os.PathLike, progress: bool = True) -> Re
                     history["elements"].append(forces)
                     every = step.output_every
                     if last or (every and counter["n"] % every == 0):
-                        writer.frame(t, inc.u, inc.states)
+                        writer.frame(index, t, inc.u, inc.states)
                     bar.update(t, f"{step.name}: t = {t:.4g} s, {inc.iterations} it")
 
                 def on_attempt(t, dt, inc, index=index, step=step):
