@@ -33,13 +33,15 @@ from myomesh.atomic import write_json
 from myomesh.pipelines.cache import digest_tree
 from myomesh.pipelines.commands.workflow import SNAKEFILE
 from myomesh.pipelines.config import load_config
-from myomesh.pipelines.stages import PHANTOM, run_pipeline
+from myomesh.pipelines.context import PHANTOM
+from myomesh.pipelines.stages import run_pipeline
 
 ROOT = Path(__file__).resolve().parent
 WORK = Path(tempfile.gettempdir()) / "myomesh_bench_pipelines"
 REPEATS = 3
 TINY = {"input": {"phantom": {"spacing_mm": 2.0}}, "mesh": {"element_size_mm": 8.0},
-        "protocol": {"angular_speed_deg_s": 15.0, "steps_flex": 5, "steps_return": 6}}
+        "experiment": {"name": "elbow", "protocol": {"angular_speed_deg_s": 15.0,
+                                                     "steps_flex": 5, "steps_return": 6}}}
 
 
 def best(fn) -> float:

@@ -3,15 +3,14 @@ contraction to start from.
 
 The deck refers to the mesh file (``mesh.vtu``) beside it and holds:
 
-- ``materials``: per bone ``neo_hookean`` (E = 17 GPa, nu = 0.3: cortical bone, Reilly &
-  Burstein 1975); per muscle ``hill_muscle`` (hexes) or ``hill_truss`` (line muscles) with
-  ``phi`` 0.8, ``E_E`` 0.05 MPa (hexes also ``shear_modulus`` 0.15 MPa and ``bulk_modulus``
-  15 MPa, as the arm model) and one entry per ``Mesh.fibre_types`` (the
-  solver's built-in ``library`` type of that name, else ``generic``; the per-element fractions
-  come from the mesh, the listed ``fraction`` is the muscle's mean); per tendon truss set
-  ``tendon_linear`` with E = ``truss_data["modulus"]``;
+- ``materials``: per bone ``neo_hookean``, per muscle ``hill_muscle`` (hexes) or
+  ``hill_truss`` (line muscles), with the tissue defaults of myomesh/tissue.py (bone E and
+  nu, the muscle's phi and E_E, and for hexes its connective matrix), and one entry per
+  ``Mesh.fibre_types`` (:func:`mesh_fibre_types`); per tendon truss set ``tendon_linear``
+  with E = ``truss_data["modulus"]``;
 - ``blocks``: one per bone and muscle hex set and per tendon or line-muscle truss set (bones
-  ``standard``, muscles ``fbar``), muscles driven by the curve ``activation``;
+  ``standard``, muscles the tissue defaults' formulation), muscles driven by the curve
+  ``activation``;
 - ``curves``: ``activation`` rising from 0 to 1 in 0.2 s and held;
 - ``bcs``: every bone's node set fixed (isometric: the reaction forces on the bones are the
   muscle-tendon forces);
@@ -29,19 +28,23 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from myomesh import tissue
 from myomesh.atomic import write_text
 from myomesh.errors import MeshingError
 from myomesh.mesh import Mesh
+from myomesh.solver.materials.fibre_library import FIBRE_LIBRARY
 
-BONE = {"type": "neo_hookean", "E": 17000.0, "nu": 0.3}
-MUSCLE = {"phi": 0.8, "E_E": 0.05}
-MUSCLE_MATRIX = {"shear_modulus": 0.15, "bulk_modulus": 15.0}
-LIBRARY = ("type_I", "type_IIa", "type_IIx", "generic")
+BONE = {"type": "neo_hookean", "E": tissue.BONE_YOUNGS_MODULUS_MPA,
+        "nu": tissue.BONE_POISSON_RATIO}
 ACTIVATION = [[0.0, 0.0], [0.2, 1.0], [1.0, 1.0]]
 STEP = {"name": "isometric", "t_end": 1.0, "dt": 0.05}
 
 
-def _fibre_types(mesh: Mesh, hex_ids: np.ndarray | None) -> list[dict]:
+def mesh_fibre_types(mesh: Mesh, hex_ids: np.ndarray | None) -> list[dict]:
+    """The Hill material's ``fibre_types`` for the mesh's fibre types (``Mesh.fibre_types``;
+    ``generic`` without any): each the solver's built-in ``library`` type of that name, else
+    ``generic``, with ``fraction`` the mean over the hexes ``hex_ids`` of the mesh's
+    per-element fractions (equal shares without them), to 6 digits."""
     types = mesh.fibre_types or ("generic",)
     frac = mesh.hex_data.get("fractions")
     if frac is not None and hex_ids is not None and len(hex_ids):
@@ -49,8 +52,8 @@ def _fibre_types(mesh: Mesh, hex_ids: np.ndarray | None) -> list[dict]:
         mean = mean / mean.sum()
     else:
         mean = np.full(len(types), 1.0 / len(types))
-    return [{"name": t, "library": t if t in LIBRARY else "generic", "fraction": float(f)}
-            for t, f in zip(types, mean)]
+    return [{"name": t, "library": t if t in FIBRE_LIBRARY else "generic",
+             "fraction": round(float(f), 6)} for t, f in zip(types, mean)]
 
 
 def build_deck(mesh: Mesh, roles: dict[str, str], mesh_file: str = "mesh.vtu") -> dict:
@@ -66,13 +69,15 @@ def build_deck(mesh: Mesh, roles: dict[str, str], mesh_file: str = "mesh.vtu") -
                 raise MeshingError(f"bone {name!r} has no node set to fix in the deck")
             bcs.append({"type": "fixed", "node_set": name})
         elif role == "muscle":
-            materials[name] = {"type": "hill_muscle", **MUSCLE, **MUSCLE_MATRIX,
-                               "fibre_types": _fibre_types(mesh, mesh.hex_sets[name])}
+            materials[name] = {"type": "hill_muscle", **tissue.MUSCLE_HILL,
+                               **tissue.MUSCLE_MATRIX,
+                               "fibre_types": mesh_fibre_types(mesh, mesh.hex_sets[name])}
             blocks.append({"name": name, "material": name, "hex_set": name,
-                           "formulation": "fbar", "activation": "activation"})
+                           "formulation": tissue.MUSCLE_HEX_FORMULATION,
+                           "activation": "activation"})
         elif role == "muscle_line":
-            materials[name] = {"type": "hill_truss", **MUSCLE,
-                               "fibre_types": _fibre_types(mesh, None)}
+            materials[name] = {"type": "hill_truss", **tissue.MUSCLE_HILL,
+                               "fibre_types": mesh_fibre_types(mesh, None)}
             blocks.append({"name": name, "material": name, "truss_set": name,
                            "activation": "activation"})
         elif role == "tendon":

@@ -7,7 +7,8 @@ import time
 from rich.console import Console
 
 from myomesh.pipelines.config import load_config
-from myomesh.pipelines.stages import PHANTOM, run_pipeline
+from myomesh.pipelines.context import PHANTOM
+from myomesh.pipelines.stages import run_pipeline
 
 NAME = "demo"
 HELP = ("phantom arm -> segmentation -> mesh -> elbow torque-angle experiment (the default) "

@@ -9,6 +9,8 @@ import pytest
 import yaml
 from partb_meshes import voxel_mesh
 
+from myomesh import tissue
+
 from myomesh.meshing.export import EXPORTS, ExportContext
 from myomesh.meshing.export.abaqus import read_fractions, read_orientations, write_inp
 from myomesh.meshing.export.febio import write_feb
@@ -167,7 +169,10 @@ def test_deck_reads_back_through_the_solver(model, tmp_path):
     np.testing.assert_array_equal(np.sort(blocks["radius"].cells), model.hex_sets["radius"])
     np.testing.assert_array_equal(np.sort(blocks["biceps_tendon_distal"].cells),
                                   model.truss_sets["biceps_tendon_distal"])
-    assert blocks["biceps"].formulation == "fbar" and blocks["biceps"].activation == "activation"
+    # the tissue defaults the elbow experiment uses too (myomesh/tissue.py)
+    assert blocks["biceps"].formulation == tissue.MUSCLE_HEX_FORMULATION
+    assert blocks["biceps"].activation == "activation"
+    assert deck.materials["biceps"].values["phi"] == tissue.MUSCLE_HILL["phi"]
     assert type(deck.materials["biceps_tendon_distal"]).__name__ == "TendonLinear"
     assert deck.materials["biceps_tendon_distal"].values["E"] == 1200.0
     assert type(deck.materials["biceps"]).__name__ == "HillMuscleSolid"

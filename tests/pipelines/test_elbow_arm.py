@@ -256,11 +256,13 @@ def test_passive_stress_defaults_to_the_maximal_isometric_stress():
     """phi sum_i fraction_i sigma0_i: library types (0.30 MPa) or a given sigma0; an override
     wins; a fibre type with neither is a one-line config error naming it."""
     from myomesh.errors import ConfigError
-    assert arm.hill_parameters({}, True)["passive_stress"] == pytest.approx(0.9 * 0.30)
+    types = [{"name": "type_I", "library": "type_I", "fraction": 0.45},
+             {"name": "type_IIa", "library": "type_IIa", "fraction": 0.55}]
+    assert arm.hill_parameters({}, True, types)["passive_stress"] == pytest.approx(0.9 * 0.30)
     mixed = {"phi": 0.8, "fibre_types": [{"name": "a", "library": "type_I", "fraction": 0.5},
                                          {"name": "b", "sigma0": 0.2, "fraction": 0.5}]}
-    assert arm.hill_parameters(mixed, True)["passive_stress"] == pytest.approx(0.8 * 0.25)
-    assert arm.hill_parameters({"passive_stress": 0.1}, True)["passive_stress"] == 0.1
-    assert "passive_stress" not in arm.hill_parameters({}, False)
+    assert arm.hill_parameters(mixed, True, types)["passive_stress"] == pytest.approx(0.8 * 0.25)
+    assert arm.hill_parameters({"passive_stress": 0.1}, True, types)["passive_stress"] == 0.1
+    assert "passive_stress" not in arm.hill_parameters({}, False, types)
     with pytest.raises(ConfigError, match=r"fibre_types\[0\].*library type or sigma0"):
-        arm.hill_parameters({"fibre_types": [{"name": "a", "fraction": 1.0}]}, True)
+        arm.hill_parameters({"fibre_types": [{"name": "a", "fraction": 1.0}]}, True, types)

@@ -17,7 +17,8 @@ import pytest
 
 from myomesh.meshfile import read_mesh
 from myomesh.pipelines.config import STAGES, load_config
-from myomesh.pipelines.stages import PHANTOM, run_pipeline
+from myomesh.pipelines.context import PHANTOM
+from myomesh.pipelines.stages import run_pipeline
 
 
 def torque_rows(out):

@@ -54,12 +54,12 @@ from myomesh import tissue
 from myomesh.atomic import write_json, write_text
 from myomesh.errors import ConfigError, InputError
 from myomesh.mesh import Mesh, submesh
+from myomesh.meshing.export.deck import mesh_fibre_types
 from myomesh.meshing.tendons import add_trusses, tendon_trusses
 from myomesh.pipelines.context import read_json
 from myomesh.pipelines.experiments.elbow.architecture import (Architecture, fusiform_architecture,
                                                               principal_axis)
-from myomesh.pipelines.experiments.elbow.meshing import (BONES, FIBRE_TYPES,
-                                                         FRACTIONS_BY_DEPTH, MUSCLE)
+from myomesh.pipelines.experiments.elbow.meshing import BONES, MUSCLE
 from myomesh.solver.materials.fibre_library import library_fibre
 
 UPPER_ARM, FOREARM_BONES = BONES[0], BONES[1:]
@@ -313,18 +313,6 @@ TENDON_TYPE = "tendon_linear"
 MUSCLE_HEX_TYPE = "hill_muscle"
 MUSCLE_TRUSS_TYPE = "hill_truss"
 
-# The biceps' Hill parameters (docs/fiber.md keys): the tissue defaults' phi and E_E, and the
-# fibre types of the mesh from the library with the mean fractions of Johnson et al. 1973 (the
-# mesh carries the per-element depth-dependent fractions, which take precedence). The 3-D
-# biceps adds the tissue defaults' connective matrix and Thelen's (2003) passive tension scaled
-# by the maximal isometric stress phi sigma0; without it, or with a linear 0.45 MPa (Morrow et
-# al. 2010's small-strain modulus), the fleshy ends localised on the descending limb of
-# Gordon's curve in the eccentric return (fibre stretch up to 1.8; docs/validation.md).
-HILL_DEFAULTS = {**tissue.MUSCLE_HILL,
-                 "fibre_types": [{"name": t, "library": t, "fraction": round(sum(f) / 2, 6)}
-                                 for t, f in zip(FIBRE_TYPES, zip(*FRACTIONS_BY_DEPTH.values()))]}
-
-
 def max_isometric_stress(hill: dict) -> float:
     """``phi sum_i fraction_i sigma0_i`` (MPa) of the Hill parameters ``hill``: each fibre
     type's ``sigma0``, or its library type's."""
@@ -344,11 +332,17 @@ def max_isometric_stress(hill: dict) -> float:
                           where="experiment.muscle.hill.phi") from None
 
 
-def hill_parameters(overrides: dict, hex3d: bool) -> dict:
-    """The Hill material parameters of the biceps: HILL_DEFAULTS (and for the 3-D hexes the
-    tissue defaults' matrix, and the passive fibre tension scaled by the maximal isometric
-    stress) with ``overrides``."""
-    hill = {**HILL_DEFAULTS, **(tissue.MUSCLE_MATRIX if hex3d else {}), **overrides}
+def hill_parameters(overrides: dict, hex3d: bool, fibre_types: list[dict]) -> dict:
+    """The Hill material parameters of the biceps (docs/fiber.md keys) with ``overrides``:
+    the tissue defaults' phi and E_E and the mesh's ``fibre_types`` (meshing/export/deck.py:
+    mesh_fibre_types; the per-element fractions of the hexes take precedence over their mean).
+    The 3-D biceps adds the tissue defaults' connective matrix and Thelen's (2003) passive
+    tension scaled by the maximal isometric stress phi sigma0; without it, or with a linear
+    0.45 MPa (Morrow et al. 2010's small-strain modulus), the fleshy ends localised on the
+    descending limb of Gordon's curve in the eccentric return (fibre stretch up to 1.8;
+    docs/validation.md)."""
+    hill = {**tissue.MUSCLE_HILL, "fibre_types": fibre_types,
+            **(tissue.MUSCLE_MATRIX if hex3d else {}), **overrides}
     if hex3d and "passive_stress" not in overrides:
         hill["passive_stress"] = round(max_isometric_stress(hill), 6)
     return hill
@@ -366,21 +360,22 @@ def tendon_modulus(mesh: Mesh, truss_sets: list[str]) -> float:
 
 
 def build_deck(mesh: Mesh, frame: ElbowFrame, bone, elbow, element_size_mm: float,
-               architecture: Architecture | None = None,
+               fibre_types: list[dict], architecture: Architecture | None = None,
                proximal_anchor: np.ndarray | None = None, mesh_file: str = "mesh.vtu") -> dict:
     """The solver deck (docs/deck.md, version 1) of the arm experiment for the arm ``mesh``
     (an :func:`arm_part` carrying the node sets of :func:`arm_sets`; for ``hex3d`` the
     :func:`fleshy_arm`, whose ``biceps_proximal_end`` the proximal tendon holds from
     ``proximal_anchor`` (3,) mm, with one ``hill_muscle`` block per zone of the biceps'
     ``architecture``). ``bone`` is the study's bone config, ``elbow`` the experiment's
-    (config.ElbowConfig); the tendons keep the modulus the mesh gave them."""
+    (config.ElbowConfig); the tendons keep the modulus the mesh gave them, the Hill material
+    the mesh's ``fibre_types``."""
     muscle_cfg, protocol = elbow.muscle, elbow.protocol
     curves, t_flex, t_end = protocol_curves(protocol, frame.imaged_angle_deg)
     k_link = LINK_FACTOR * bone.youngs_modulus_mpa * element_size_mm
     tendons, lines = muscle_truss_sets(mesh)
     hex3d = muscle_cfg.kind == "hex3d"
     muscle_type = MUSCLE_HEX_TYPE if hex3d else MUSCLE_TRUSS_TYPE
-    hill = hill_parameters(muscle_cfg.hill, hex3d)
+    hill = hill_parameters(muscle_cfg.hill, hex3d, fibre_types)
     blocks = [{"name": b, "material": "bone", "hex_set": b, "formulation": "standard"}
               for b in (UPPER_ARM, *FOREARM_BONES) if b in mesh.hex_sets]
     materials = {"bone": {"type": BONE_TYPE, "E": bone.youngs_modulus_mpa,
@@ -472,6 +467,7 @@ def model_stage(ctx) -> dict:
                         imaged_angle(elbow, ingest, f"{ctx.config.source or 'config'}: experiment"),
                         where)
     sets = arm_sets(mesh, frame, where)
+    fibre_types = mesh_fibre_types(mesh, mesh.hex_sets[MUSCLE])
     hex3d = elbow.muscle.kind == "hex3d"
     tendons = muscle_truss_sets(mesh)[0]
     if hex3d and not tendons:
@@ -494,8 +490,8 @@ def model_stage(ctx) -> dict:
                         where)
         architecture = anchor = None
     trusses = sorted(arm.truss_sets)
-    deck = build_deck(arm, frame, ctx.config.model.bone, elbow, element_size, architecture,
-                      anchor)
+    deck = build_deck(arm, frame, ctx.config.model.bone, elbow, element_size, fibre_types,
+                      architecture, anchor)
     write_mesh(ctx.output("mesh.vtu"), arm)
     write_text(ctx.output("deck.yaml"),
                "# myomesh arm experiment deck (docs/deck.md); run: myomesh solve deck.yaml --out DIR\n"
@@ -504,7 +500,7 @@ def model_stage(ctx) -> dict:
     info = {"frame": asdict(frame), "distal_truss_set": distal,
             "muscle_kind": elbow.muscle.kind,
             "max_isometric_stress_mpa": max_isometric_stress(
-                hill_parameters(elbow.muscle.hill, hex3d)),
+                hill_parameters(elbow.muscle.hill, hex3d, fibre_types)),
             "prestretch": elbow.muscle.prestretch,
             "element_size_mm": element_size,
             "moment_arm_imaged_mm": tendon_moment_arm(arm, distal, arm.nodes, frame,

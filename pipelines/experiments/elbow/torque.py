@@ -27,38 +27,27 @@ from myomesh.pipelines.context import read_json
 from myomesh.pipelines.experiments.elbow.arm import ElbowFrame, truss_resultant
 
 
-def frame_displacements(solver_dir: Path) -> dict[float, np.ndarray]:
-    """Time (s) -> displacement (n, 3) mm of every VTU frame listed in ``results.pvd``."""
-    import xml.etree.ElementTree as ET
-
-    import meshio
-    out = {}
-    for ds in ET.parse(solver_dir / "results.pvd").getroot().iter("DataSet"):
-        out[float(ds.get("timestep"))] = meshio.read(solver_dir / ds.get("file")).point_data[
-            "displacement"]
-    return out
-
-
 TORQUE_COLUMNS = ("time_s", "angle_deg", "torque_reaction_nm", "torque_tendon_nm",
                   "hand_force_n", "lever_arm_mm", "muscle_force_n", "moment_arm_mm",
                   "activation", "iterations")
 
 
-def torque_table(result, model, arm_info: dict, curves: dict, solver_dir: Path) -> np.ndarray:
-    """Rows (k, len(TORQUE_COLUMNS)) over the return step's increments; torques in N·m."""
-    from myomesh.solver.loadcurves import LoadCurve
+def torque_table(result, model, arm_info: dict, solver_dir: Path) -> np.ndarray:
+    """Rows (k, len(TORQUE_COLUMNS)) over the return step's increments; torques in N·m. The
+    deformed positions come from the frames the solver wrote into ``solver_dir``, the angle
+    and activation from the model's load curves."""
+    from myomesh.solver import read_frames
     frame = ElbowFrame(**{k: (tuple(map(tuple, v)) if k == "axis_points" else
                               tuple(v) if isinstance(v, list) else v)
                           for k, v in arm_info["frame"].items()})
     p, n = np.asarray(frame.point), np.asarray(frame.axis)
-    angle = LoadCurve.checked(curves["angle"], "linear", error=ValueError)
-    activation = LoadCurve.checked(curves["activation"], "linear", error=ValueError)
+    angle, activation = model.curves["angle"], model.curves["activation"]
     mesh = model.mesh
     forearm = mesh.node_sets["forearm"]
     lever = mesh.nodes[mesh.node_sets["hand"][0]] - p                         # (3,)
     lever_mm = float(np.linalg.norm(lever - (lever @ n) * n))
     distal = arm_info["distal_truss_set"]
-    frames = frame_displacements(solver_dir)
+    frames = {f.time: f.displacement for f in read_frames(solver_dir)}
     m_axis = result.moment("forearm", point=p, axis=n)                        # (k,) N·mm
     t_force = result.axial_force(distal)                                      # (k, t) N
     rows = []
@@ -78,18 +67,14 @@ def torque_table(result, model, arm_info: dict, curves: dict, solver_dir: Path) 
 
 def solve_stage(ctx) -> dict:
     """Solve the arm deck; write the torque-angle table and plots over the return."""
-    import yaml
-
-    from myomesh.solver.deck import load_deck
-    from myomesh.solver.solve import solve
+    from myomesh.solver import load_deck, solve
     model_dir = ctx.inputs["model"]
     model = load_deck(model_dir / "deck.yaml")
     arm_info = read_json(model_dir / "arm.json")
-    curves = yaml.safe_load((model_dir / "deck.yaml").read_text(encoding="utf-8"))["curves"]
     solver_dir = ctx.output("solver")
     solver_dir.mkdir(exist_ok=True)
     result = solve(model, solver_dir, progress=True)
-    table = torque_table(result, model, arm_info, curves, solver_dir)
+    table = torque_table(result, model, arm_info, solver_dir)
     header = ",".join(TORQUE_COLUMNS)
     write_text(ctx.output("torque_angle.csv"), header + "\n" + "\n".join(
         ",".join(f"{v:.6g}" for v in row) for row in table) + "\n")
