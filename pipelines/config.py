@@ -18,7 +18,7 @@ which the plugin validates.
 from __future__ import annotations
 
 import os
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 
 from typing import Any
 
@@ -41,17 +41,23 @@ class PhantomConfig:
 
 @dataclass(frozen=True)
 class InputConfig:
-    """How INPUT is read: DICOM series choice, and an optional landmarks file."""
+    """How INPUT is read: DICOM series choice, an optional landmarks file, and an optional
+    label map of the user's own (with its label table) that the mesh stage meshes instead of
+    the segmenter's output."""
 
     series: str | None = None
     landmarks: str | None = None
+    labels: str | None = None
+    label_table: str | None = None
     phantom: PhantomConfig = field(default_factory=PhantomConfig)
 
 
 @dataclass(frozen=True)
 class SegmentConfig:
-    """``use``: which label map the mesh stage meshes: ``segmenter`` output (default, honest) or
-    the phantom's ``ground_truth``. ``options`` go verbatim to ``imaging.segment.segment``."""
+    """``use``: which label map the mesh stage meshes: the user's ``labels``
+    (``input.labels``; the default when given), the ``segmenter``'s output (the default
+    otherwise) or the phantom's ``ground_truth``. ``options`` go verbatim to
+    ``myomesh.imaging.segment.segment``."""
 
     use: str = "segmenter"
     options: dict = field(default_factory=dict)
@@ -132,13 +138,24 @@ def _refuse_moved(s: Section) -> None:
                                f"docs/config.md)")
 
 
-def load_config(path: str | os.PathLike | None) -> StudyConfig:
-    """Parse a study YAML/JSON (``None`` -> all defaults). Raises :class:`ConfigError`."""
+def load_config(path: str | os.PathLike | None, *, labels: str | None = None,
+                label_table: str | None = None) -> StudyConfig:
+    """Parse a study YAML/JSON (``None`` -> all defaults). ``labels`` and ``label_table``
+    (the command line's ``--labels``/``--table``) replace ``input.labels`` and
+    ``input.label_table``. Raises :class:`ConfigError`."""
     root = Section({}, None) if path is None else Section.load(path)
     _refuse_moved(root)
+    inputs = _input(root.section("input", {}))
+    if labels is not None:
+        inputs = replace(inputs, labels=str(labels))
+    if label_table is not None:
+        inputs = replace(inputs, label_table=str(label_table))
+    if inputs.label_table is not None and inputs.labels is None:
+        raise ConfigError("a label table needs a label map (input.labels or --labels)",
+                          where=f"{root.source or 'config'}: input.label_table")
     cfg = StudyConfig(
-        input=_input(root.section("input", {})),
-        segment=_segment(root.section("segment", {})),
+        input=inputs,
+        segment=_segment(root.section("segment", {}), inputs),
         mesh=_mesh(root.section("mesh", {})),
         model=_model(root.section("model", {})),
         experiment=_experiment(root.section("experiment", {})),
@@ -160,9 +177,8 @@ def _input(s: Section) -> InputConfig:
     series = s.raw("series", None)
     if series is not None and (not isinstance(series, str) or not series):
         raise s.error("series", f"expected a SeriesInstanceUID or description, found {series!r}")
-    landmarks = s.raw("landmarks", None)
-    if landmarks is not None and (not isinstance(landmarks, str) or not landmarks):
-        raise s.error("landmarks", f"expected a file path, found {landmarks!r}")
+    landmarks, labels, table = (_path(s, key) for key in ("landmarks", "labels",
+                                                          "label_table"))
     p = s.section("phantom", {})
     phantom = PhantomConfig(
         elbow_angle_deg=p.number("elbow_angle_deg", 0.0, minimum=0.0, maximum=150.0),
@@ -170,12 +186,26 @@ def _input(s: Section) -> InputConfig:
         seed=p.number("seed", 0, integer=True, nonnegative=True))
     p.done()
     s.done()
-    return InputConfig(series=series, landmarks=landmarks, phantom=phantom)
+    return InputConfig(series=series, landmarks=landmarks, labels=labels, label_table=table,
+                       phantom=phantom)
 
 
-def _segment(s: Section) -> SegmentConfig:
-    out = SegmentConfig(use=s.string("use", "segmenter", choices=("segmenter", "ground_truth")),
-                        options=_mapping(s, "options"))
+def _path(s: Section, key: str) -> str | None:
+    value = s.raw(key, None)
+    if value is not None and (not isinstance(value, str) or not value):
+        raise s.error(key, f"expected a file path, found {value!r}")
+    return value
+
+
+def _segment(s: Section, inputs: InputConfig) -> SegmentConfig:
+    use = s.string("use", "labels" if inputs.labels else "segmenter",
+                   choices=("labels", "segmenter", "ground_truth"))
+    if use == "labels" and inputs.labels is None:
+        raise s.error("use", "is labels but no label map is given (input.labels or --labels)")
+    if use != "labels" and inputs.labels is not None:
+        raise s.error("use", f"is {use} but a label map is given ({inputs.labels}): the mesh "
+                             f"stage meshes one label map; drop one of them")
+    out = SegmentConfig(use=use, options=_mapping(s, "options"))
     s.done()
     return out
 
@@ -223,8 +253,9 @@ def stage_parameters(cfg: StudyConfig, stage: str) -> dict:
     experiment = {"name": cfg.experiment.name, "config": asdict(cfg.experiment.config)}
     table = {
         "ingest": {"series": cfg.input.series, "landmarks": cfg.input.landmarks,
-                   "phantom": asdict(cfg.input.phantom)},
-        "segment": asdict(cfg.segment),
+                   "labels": cfg.input.labels, "phantom": asdict(cfg.input.phantom)},
+        "segment": {**asdict(cfg.segment), "labels": cfg.input.labels,
+                    "label_table": cfg.input.label_table},
         "mesh": {**asdict(cfg.mesh), "tendon_modulus_mpa": cfg.model.tendon.youngs_modulus_mpa,
                  "experiment": cfg.experiment.name,
                  **cfg.experiment.plugin().mesh_parameters(cfg.experiment.config)},
@@ -251,15 +282,20 @@ _TEMPLATE = """\
 
 input:
   series: null            # DICOM: SeriesInstanceUID or SeriesDescription when the folder has several
-  landmarks: null         # landmarks file ({{name: [x, y, z]}} LPS mm, or a 3D Slicer .mrk.json);
-                          # default: landmarks.json / landmarks.mrk.json beside the image
+  landmarks: null         # landmarks file ({{name: [x, y, z]}} LPS mm, 3D Slicer .mrk.json or .fcsv);
+                          # default: landmarks.json / .mrk.json / .fcsv in or beside the input
+  labels: null            # your own label map (NIfTI, NRRD, Slicer .seg.nrrd) to mesh instead of
+                          # segmenting; on the image's grid (or a sub-grid of it); also --labels
+  label_table: null       # its label table (YAML labels: [{{id, name, role}}], ITK-SNAP); default:
+                          # Slicer segment names or <stem>.labels.yaml beside it; also --table
   phantom:                # used when INPUT is the word 'phantom'
     elbow_angle_deg: 0.0  # imaged elbow angle (0 = full extension)
     spacing_mm: 2.0       # voxel size of the synthetic CT
     seed: 0               # noise seed
 
 segment:
-  use: segmenter          # which labels are meshed: segmenter (its output) | ground_truth (phantom)
+  # use: segmenter        # which labels are meshed: labels (input.labels; the default when given) |
+                          # segmenter (its output; the default otherwise) | ground_truth (phantom)
   options: {{}}             # passed to myomesh.imaging.segment.segment (docs/imaging.md)
 
 mesh:

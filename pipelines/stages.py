@@ -44,6 +44,7 @@ from rich.console import Console
 
 from myomesh.atomic import inside, write_json
 from myomesh.errors import InputError
+from myomesh.landmarks import read_landmarks, require_landmarks
 from myomesh.pipelines.cache import StageStore, code_digest, digest_json, digest_tree, exclusive
 from myomesh.pipelines.config import STAGES, StudyConfig, stage_parameters
 from myomesh.pipelines.context import PHANTOM, StageContext, read_json, versions
@@ -113,9 +114,13 @@ SPECS: tuple[StageSpec, ...] = (
 assert tuple(s.name for s in SPECS) == STAGES
 
 
-def source_digest(source: str) -> str:
-    """Digest of the input data: the phantom is fully described by its config parameters."""
-    return PHANTOM if source == PHANTOM else digest_tree(source)
+def source_digest(source: str | None, cfg: StudyConfig) -> str:
+    """Digest of the input data: the image (the phantom is fully described by its config
+    parameters), and the user's label map and table where given."""
+    parts = [PHANTOM if source == PHANTOM else "no image" if source is None
+             else digest_tree(source)]
+    parts += [digest_tree(p) for p in (cfg.input.labels, cfg.input.label_table) if p]
+    return digest_json(parts)
 
 
 def stage_key(spec: StageSpec, cfg: StudyConfig, upstream: dict[str, dict],
@@ -126,8 +131,25 @@ def stage_key(spec: StageSpec, cfg: StudyConfig, upstream: dict[str, dict],
         "params": stage_parameters(cfg, spec.name),
         "code": code_digest(spec.code + ((cfg.experiment.module,) if spec.experiment else ())),
         "needs": {n: upstream[n]["outputs_digest"] for n in spec.needs},
-        "input": source_hash if spec.name == "ingest" else None,
+        "input": source_hash if spec.name in ("ingest", "segment") else None,
     })
+
+
+def check_inputs(source: str | None, cfg: StudyConfig) -> None:
+    """The input files exist, and an image, the phantom or a label map is given. Raises
+    :class:`InputError` naming the file."""
+    if source is None and cfg.input.labels is None:
+        raise InputError("give an image file, a DICOM folder, 'phantom', or a label map "
+                         "(--labels)", where="INPUT")
+    if source == PHANTOM and cfg.input.labels is not None:
+        raise InputError("the phantom brings its own labels; give your label map with your "
+                         "image", where=cfg.input.labels)
+    if source not in (None, PHANTOM) and not Path(source).exists():
+        raise InputError("input not found (give an image file, a DICOM folder, or 'phantom')",
+                         where=source)
+    for path in (cfg.input.labels, cfg.input.label_table):
+        if path is not None and not Path(path).is_file():
+            raise InputError("file not found", where=path)
 
 
 def _stage_index(name: str | None, option: str) -> int | None:
@@ -139,20 +161,19 @@ def _stage_index(name: str | None, option: str) -> int | None:
     return STAGES.index(name)
 
 
-def run_pipeline(source: str | os.PathLike, out_dir: str | os.PathLike, cfg: StudyConfig, *,
+def run_pipeline(source: str | os.PathLike | None, out_dir: str | os.PathLike, cfg: StudyConfig, *,
                  force: bool = False, from_stage: str | None = None,
                  until_stage: str | None = None, console: Console | None = None,
                  dry_run: bool = False) -> RunSummary:
-    """Run (or reuse) the stages for ``source`` (an image file/folder, or ``"phantom"``) into
-    ``out_dir``. Returns which stages ran. Raises :class:`MyomeshError` subclasses.
+    """Run (or reuse) the stages for ``source`` (an image file/folder, ``"phantom"``, or
+    ``None`` for the label map ``input.labels`` alone) into ``out_dir``. Returns which stages
+    ran. Raises :class:`MyomeshError` subclasses.
 
     ``dry_run``: change nothing; the summary's status says per stage "cached" or "would run"
     (a stage that would run makes every later stage "would run": its output may change)."""
     console = console or Console(stderr=True)
-    source = str(source)
-    if source != PHANTOM and not Path(source).exists():
-        raise InputError("input not found (give an image file, a DICOM folder, or 'phantom')",
-                         where=source)
+    source = None if source is None else str(source)
+    check_inputs(source, cfg)
     first = _stage_index(from_stage, "--from")
     last = _stage_index(until_stage, "--until")
     if first is not None and last is not None and first > last:
@@ -167,7 +188,7 @@ def run_pipeline(source: str | os.PathLike, out_dir: str | os.PathLike, cfg: Stu
         if leftovers:
             console.print(f"[yellow]removed leftovers of an interrupted run: "
                           f"{', '.join(leftovers)}[/]")
-        source_hash = source_digest(source)
+        source_hash = source_digest(source, cfg)
         for index, spec in enumerate(SPECS):
             if last is not None and index > last:
                 break
@@ -216,44 +237,19 @@ def write_manifest(out_dir: Path, source: str, cfg: StudyConfig, summary: RunSum
 
 # -- stage files -------------------------------------------------------------------------------
 
-def read_landmarks(path: str | os.PathLike) -> dict[str, list[float]]:
-    """Landmarks (world LPS mm) from ``{name: [x, y, z]}`` JSON or a 3D Slicer markups file
-    (``.mrk.json``: ``markups[].controlPoints[].label/position``, LPS or RAS). Raises
-    :class:`InputError` naming the file."""
-    import json
-    path = Path(path)
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise InputError(f"cannot read landmarks: {exc}", where=path) from None
-    points: dict[str, list[float]] = {}
-    if isinstance(data, dict) and "markups" in data:
-        for markup in data.get("markups") or []:
-            ras = str(markup.get("coordinateSystem", "LPS")).upper() == "RAS"
-            for cp in markup.get("controlPoints") or []:
-                x, y, z = (float(v) for v in cp["position"])
-                points[str(cp["label"])] = [-x, -y, z] if ras else [x, y, z]
-    elif isinstance(data, dict):
-        points = {str(k): v for k, v in data.items()}
-    for name, xyz in points.items():
-        if (not isinstance(xyz, list) or len(xyz) != 3
-                or not all(isinstance(v, (int, float)) for v in xyz)):
-            raise InputError(f"landmark {name!r}: expected [x, y, z] in mm, found {xyz!r}",
-                             where=path)
-    if not points:
-        raise InputError("no landmarks found (expected {name: [x, y, z]} or Slicer markups)",
-                         where=path)
-    return {k: [float(v) for v in xyz] for k, xyz in points.items()}
+LANDMARK_FILES = ("landmarks.json", "landmarks.mrk.json", "landmarks.fcsv")
 
 
-def _find_landmarks(source: Path, configured: str | None) -> Path | None:
+def find_landmarks(source: Path, configured: str | None) -> tuple[Path | None, list[str]]:
+    """The landmark file for the input ``source`` (an image file, a DICOM or image folder, or
+    a label map) and the places looked in: ``input.landmarks`` when configured, else the first
+    of LANDMARK_FILES inside a folder input, then beside the input."""
     if configured is not None:
-        return Path(configured)
-    folder = source if source.is_dir() else source.parent
-    for name in ("landmarks.json", "landmarks.mrk.json"):
-        if (folder / name).is_file():
-            return folder / name
-    return None
+        return Path(configured), [configured]
+    folders = ([source] if source.is_dir() else []) + [source.parent]
+    places = [folder / name for folder in folders for name in LANDMARK_FILES]
+    found = next((p for p in places if p.is_file()), None)
+    return found, [str(p) for p in places]
 
 
 def volume_summary(volume) -> dict:
@@ -270,26 +266,39 @@ def volume_summary(volume) -> dict:
 # -- ingest, segment, mesh, qa ------------------------------------------------------------------
 
 def ingest_stage(ctx: StageContext) -> dict:
-    """Read INPUT (or build the phantom) into ``volume.nii.gz`` + landmarks (+ ground truth)."""
-    from myomesh.imaging.io import read_volume, write_labelmap, write_volume
+    """Read INPUT (or build the phantom) into ``volume.nii.gz`` + landmarks (+ ground truth).
+    Without an image (a label map alone, ``--labels``), the volume is the label map itself on
+    its own grid, so the QA overlays show it."""
+    from myomesh.imaging.io import read_labelmap, read_volume, write_labelmap, write_volume
+    from myomesh.imaging.volume import Provenance, Volume
     cfg = ctx.config.input
-    if ctx.source == PHANTOM:
+    if ctx.source is None:
+        labels = read_labelmap(cfg.labels, table=cfg.label_table)
+        volume = Volume(labels.array.astype(np.float32), labels.geometry, modality="labels",
+                        provenance=Provenance(source_files=(str(cfg.labels),),
+                                              notes=("the label map itself: no image given",)))
+        found, searched = find_landmarks(Path(cfg.labels), cfg.landmarks)
+    elif ctx.source == PHANTOM:
         from myomesh.imaging.phantom import make_arm_phantom
         ph = make_arm_phantom(elbow_angle_deg=cfg.phantom.elbow_angle_deg,
                               spacing_mm=cfg.phantom.spacing_mm, seed=cfg.phantom.seed)
         volume, landmarks = ph.volume, {k: [float(v) for v in xyz]
                                         for k, xyz in ph.landmarks.items()}
         write_labelmap(ph.labels, ctx.output("truth.nii.gz"))
-        landmark_source = "phantom"
+        found, searched = None, ["the phantom's own landmarks"]
     else:
         volume = read_volume(ctx.source, series=cfg.series)
-        found = _find_landmarks(Path(ctx.source), cfg.landmarks)
-        landmarks = read_landmarks(found) if found else {}
-        landmark_source = str(found) if found else None
+        found, searched = find_landmarks(Path(ctx.source), cfg.landmarks)
+    if ctx.source != PHANTOM:
+        landmarks = ({k: v.tolist() for k, v in read_landmarks(found).items()} if found
+                     else {})
     write_volume(volume, ctx.output("volume.nii.gz"))
     write_json(ctx.output("landmarks.json"), landmarks)
-    summary = {"input": ctx.source, **volume_summary(volume),
-               "landmarks": sorted(landmarks), "landmark_source": landmark_source,
+    summary = {"input": ctx.source, "labels": cfg.labels, **volume_summary(volume),
+               "landmarks": sorted(landmarks),
+               "landmark_source": "phantom" if ctx.source == PHANTOM else
+               None if found is None else str(found),
+               "landmarks_searched": searched,
                "ground_truth": ctx.source == PHANTOM,
                "phantom": asdict(cfg.phantom) if ctx.source == PHANTOM else None}
     write_json(ctx.output("ingest.json"), summary)
@@ -303,20 +312,31 @@ def dice(a: np.ndarray, b: np.ndarray) -> float:
 
 
 def segment_stage(ctx: StageContext) -> dict:
-    """Run the segmenter; score it against the ground truth when there is one; choose the map
-    the mesh stage meshes (``segment.use``)."""
+    """The label map the mesh stage meshes (``segment.use``): the user's own (``labels``, on
+    the image's grid), or the segmenter's output (``segmenter``) or the phantom's ground truth
+    (``ground_truth``), the segmenter scored against the ground truth when there is one."""
     from myomesh.imaging.io import read_labelmap, read_volume, write_labelmap
-    from myomesh.imaging.segment import segment
     cfg = ctx.config.segment
     ingest = ctx.inputs["ingest"]
     volume = read_volume(ingest / "volume.nii.gz")
+    voxel_ml = float(np.prod(volume.geometry.spacing)) / 1000.0
+    if cfg.use == "labels":
+        given = ctx.config.input
+        labels = read_labelmap(given.labels, table=given.label_table, reference=volume)
+        result = {"use": cfg.use, "voxel_ml": voxel_ml, "labels": given.labels,
+                  "segmented_ml": {e.name: float(labels.mask(e.name).sum()) * voxel_ml
+                                   for e in labels.table.entries},
+                  "roles": {e.name: e.role for e in labels.table.entries}}
+        write_labelmap(labels, ctx.output("labels.nii.gz"))
+        write_json(ctx.output("segmentation.json"), result)
+        return result
+    from myomesh.imaging.segment import segment
     landmarks = read_json(ingest / "landmarks.json")
     options = dict(cfg.options)
     if landmarks and "landmarks" not in options:
         options["landmarks"] = landmarks
     seg = segment(volume, options)
     write_labelmap(seg, ctx.output("segmented.nii.gz"))
-    voxel_ml = float(np.prod(volume.geometry.spacing)) / 1000.0
     result = {"use": cfg.use, "voxel_ml": voxel_ml,
               "segmented_ml": {e.name: float(seg.mask(e.name).sum()) * voxel_ml
                                for e in seg.table.entries}}
@@ -362,7 +382,11 @@ def mesh_stage(ctx: StageContext) -> dict:
     labels = read_labelmap(ctx.inputs["segment"] / "labels.nii.gz")
     landmarks = {k: np.asarray(v) for k, v in
                  read_json(ctx.inputs["ingest"] / "landmarks.json").items()}
-    where = (f"{ctx.config.source or 'config'}: mesh (the {ctx.config.experiment.name} "
+    experiment = ctx.config.experiment
+    require_landmarks(experiment.plugin().landmarks(experiment.config), landmarks,
+                      read_json(ctx.inputs["ingest"] / "ingest.json")["landmarks_searched"],
+                      where=f"{ctx.config.source or 'config'}: experiment {experiment.name}")
+    where = (f"{ctx.config.source or 'config'}: mesh (the {experiment.name} "
              f"experiment's meshing config)")
     bundle = mesh_from_labels(labels, Section(mesh_options(ctx, labels, landmarks), where),
                               landmarks,

@@ -23,6 +23,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("--out", type=Path, required=True, help="volume file to write "
                         "(.nii.gz, .nii, .nrrd, .mha)")
     parser.add_argument("--series", help="DICOM series: SeriesInstanceUID or description")
+    parser.add_argument("--echo", help="echo of a multi-echo DICOM series: 1-based index in "
+                        "increasing echo time (1, 2, ...) or the echo time with its unit "
+                        "(12.6ms)")
     parser.add_argument("--resample", type=float, metavar="MM",
                         help="resample to isotropic MM spacing (also reads stacks with gaps)")
     parser.add_argument("--labels", type=Path, help="label map to check against the image")
@@ -34,7 +37,8 @@ def add_arguments(parser) -> None:
 def run(args) -> int:
     check_write_suffix(args.out)
     with Console(stderr=True, quiet=args.quiet).status(f"reading {args.input}"):
-        volume = read_volume(args.input, series=args.series, resample_spacing=args.resample)
+        volume = read_volume(args.input, series=args.series, echo=args.echo,
+                             resample_spacing=args.resample)
     labels = None
     if args.labels is not None:
         labels = read_labelmap(args.labels, table=args.table, reference=volume)

@@ -4,9 +4,12 @@ LABELS is a label map read by :func:`imaging.io.read_labelmap` (NIfTI, NRRD, Met
 Slicer ``.seg.nrrd``); its label table (id, name, role) comes from ``--table`` (YAML/JSON
 ``labels: [{id: 1, name: humerus, role: bone}, ...]`` or an ITK-SNAP label file), the Slicer
 segment metadata, or the sidecar ``<stem>.labels.yaml`` beside the image; without any, ids are
-named ``label_<id>``. ``--landmarks`` is a YAML/JSON
-mapping ``name: [x, y, z]`` (world LPS mm) for ``landmark:`` selectors in the config. The
-config is documented in ``docs/mesh_config.md``; the folder's contents in the same place.
+named ``label_<id>``. ``--landmarks`` gives the named world points (LPS mm) that
+``landmark:`` selectors in the config refer to, read by :func:`myomesh.landmarks.read_landmarks`:
+a YAML/JSON mapping ``name: [x, y, z]``, 3D Slicer markups ``.mrk.json`` or a Slicer ``.fcsv``
+(RAS points are converted). Every landmark the config names must be there; one error lists
+those that are not. The config is documented in ``docs/mesh_config.md``; the folder's
+contents in the same place.
 """
 
 from __future__ import annotations
@@ -14,14 +17,13 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-import numpy as np
 from rich.console import Console
 from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
 
 from myomesh.imaging.io import read_labelmap
 from myomesh.meshing.pipeline import mesh_from_labels, write_bundle
 from myomesh.configio import Section, load_mapping
-from myomesh.errors import ConfigError
+from myomesh.landmarks import read_landmarks, require_landmarks
 
 NAME = "mesh"
 HELP = "label map -> hex mesh with fibres, fibre-type fractions, tendon trusses and exports"
@@ -33,13 +35,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, required=True, help="output folder")
     parser.add_argument("--table", type=Path, help="label table (YAML/JSON or ITK-SNAP); "
                         "default: Slicer segment metadata or <stem>.labels.yaml beside the map")
-    parser.add_argument("--landmarks", type=Path, help="landmarks, name: [x, y, z] mm")
+    parser.add_argument("--landmarks", type=Path,
+                        help="landmarks (world LPS mm): YAML/JSON name: [x, y, z], "
+                        "Slicer .mrk.json or .fcsv")
 
 
 def run(args: argparse.Namespace) -> int:
-    config = Section.load(args.config)
+    data = load_mapping(args.config)
+    landmarks = read_landmarks(args.landmarks) if args.landmarks else {}
+    require_landmarks(_landmark_names(data), landmarks,
+                      [args.landmarks] if args.landmarks else [], where=args.config)
+    config = Section(data, args.config)
     labels = read_labelmap(args.labels, table=args.table)
-    landmarks = read_landmarks(args.landmarks) if args.landmarks else None
     console = Console(stderr=True, log_path=False)
     with Progress(SpinnerColumn(), TextColumn("{task.description}"), TimeElapsedColumn(),
                   console=console, transient=True) as bar:
@@ -59,14 +66,11 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def read_landmarks(path: Path) -> dict[str, np.ndarray]:
-    """``name: [x, y, z]`` (mm) from a YAML/JSON file."""
-    data = load_mapping(path)
-    out = {}
-    for name, value in data.items():
-        if (not isinstance(value, list) or len(value) != 3 or not all(
-                isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)):
-            raise ConfigError(f"landmark must be [x, y, z] in mm, found {value!r}",
-                              where=f"{path}: {name}")
-        out[str(name)] = np.asarray(value, dtype=np.float64)
-    return out
+def _landmark_names(node) -> set[str]:
+    """The names of every ``landmark:`` selector anywhere in a config mapping or list."""
+    if isinstance(node, dict):
+        own = {node["landmark"]} if isinstance(node.get("landmark"), str) else set()
+        return own.union(*(_landmark_names(v) for v in node.values()))
+    if isinstance(node, list):
+        return set().union(*(_landmark_names(v) for v in node))
+    return set()

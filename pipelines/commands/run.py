@@ -1,4 +1,5 @@
-"""``myomesh run INPUT --out OUT``: the cached pipeline from an image to a torque-angle report."""
+"""``myomesh run [INPUT] --out OUT [--labels LABELS]``: the cached pipeline from an image (and
+the user's own label map, or the label map alone) to the experiment's report."""
 
 from __future__ import annotations
 
@@ -12,9 +13,16 @@ HELP = "run the cached pipeline (ingest ... report) on an image, a DICOM folder 
 
 
 def add_arguments(parser) -> None:
-    parser.add_argument("input", help="image file (NIfTI/NRRD/MHA), DICOM folder, or 'phantom'")
+    parser.add_argument("input", nargs="?",
+                        help="image file (NIfTI/NRRD/MHA), DICOM folder, or 'phantom'; may be "
+                             "left out when --labels is given")
     parser.add_argument("--out", required=True, help="output folder (stages, manifest, report)")
     parser.add_argument("--config", help="study config YAML (docs/config.md); default: built-in")
+    parser.add_argument("--labels", help="your own label map (NIfTI, NRRD, Slicer .seg.nrrd) to "
+                        "mesh instead of segmenting (input.labels)")
+    parser.add_argument("--table", help="its label table: YAML labels: [{id, name, role}] or "
+                        "ITK-SNAP (input.label_table); default: Slicer segment names or "
+                        "<stem>.labels.yaml beside the map")
     parser.add_argument("--force", action="store_true", help="rerun every stage")
     parser.add_argument("--from", dest="from_stage", choices=STAGES, metavar="STAGE",
                         help=f"rerun from this stage on ({', '.join(STAGES)})")
@@ -26,7 +34,8 @@ def add_arguments(parser) -> None:
 
 def run(args) -> int:
     console = Console(stderr=True)
-    summary = run_pipeline(args.input, args.out, load_config(args.config), force=args.force,
+    cfg = load_config(args.config, labels=args.labels, label_table=args.table)
+    summary = run_pipeline(args.input, args.out, cfg, force=args.force,
                            from_stage=args.from_stage, until_stage=args.until_stage,
                            console=console, dry_run=args.dry_run)
     if args.dry_run:

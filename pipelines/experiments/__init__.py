@@ -21,6 +21,8 @@ the experiment's parsed section ``experiment_config``):
 - ``configure(section) -> config``: parse and validate the experiment's config section (a
   :class:`myomesh.configio.Section`; call ``section.done()``) into a frozen dataclass, whose
   fields are hashed into the cache keys of the stages after the mesh.
+- ``landmarks(config) -> names``: the landmarks the experiment needs; the mesh stage checks
+  them all before meshing and lists every missing one, with the places searched, in one error.
 - ``mesh_config(ctx, labels, landmarks) -> dict``: the meshing config (docs/mesh_config.md)
   for the label map ``labels`` (:class:`myomesh.imaging.volume.LabelMap`) and the landmarks
   (name -> (3,) world LPS mm); the study's ``mesh.options`` are merged over it.
@@ -77,6 +79,7 @@ class Experiment:
     solve: Callable[[Any], dict]
     report: Callable[[Any], ReportSection]
     mesh_parameters: Callable[[Any], dict] = lambda config: {}
+    landmarks: Callable[[Any], tuple[str, ...]] = lambda config: ()
     template: str = ""
 
 

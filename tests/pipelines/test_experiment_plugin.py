@@ -3,10 +3,12 @@ entry-point group ``myomesh.experiments`` by a distribution's metadata on the im
 ``pip install`` of a lab's package would leave it), runs through ``myomesh run`` without any
 edit to myomesh, and ``myomesh experiments`` lists it.
 
-The pulled bone is checked against beam theory: a bar of volume V and length L of modulus E
-pulled by strain e carries F = E (V / L) e; the phantom humerus is a tube with wider ends, so
-its hex model's force is within a factor 2 of that (the mean cross-section V / L overstates
-the shaft's)."""
+The pulled bone is checked against bar theory: a bar of sections A(z) over its length L,
+modulus E, pulled by delta carries F = E delta / integral(dz / A), and since
+integral(dz / A) >= L^2 / V (Cauchy-Schwarz), F <= E (V / L) (delta / L), with equality for a
+prismatic bar. The phantom humerus is a tube with wider ends, so its force lies below that
+bound (measured: 0.63 of it at 8 mm); the 5 % above it allow for the clamped ends' lateral
+constraint, which 1-D theory leaves out."""
 
 from __future__ import annotations
 
@@ -67,14 +69,16 @@ def test_plugin_runs_through_myomesh_run(lab_site, tmp_path):
     assert '<section id="pull">' in html and '<section id="mesh">' in html
     report = json.loads((out / "stages" / "report" / "report.json").read_text())
     assert report["experiment"]["name"] == "lab_pull"
-    # beam theory for the pulled bone (module docstring)
+    # bar theory for the pulled bone (module docstring)
     mesh = read_mesh(out / "stages" / "model" / "mesh.vtu")
     model = json.loads((out / "stages" / "model.json").read_text())["summary"]
     volume = float(hex_volumes(mesh.nodes, mesh.hexes).sum())
     beam = 17000.0 * volume / model["height_mm"] * 1e-3
-    assert 0.5 * beam < report["experiment"]["force_n"] < 2.0 * beam
-    # the elbow's names appear nowhere in what the core stages wrote for this experiment
-    assert "biceps" not in (out / "stages" / "mesh" / "mesh_report.json").read_text()
+    assert 0.5 * beam < report["experiment"]["force_n"] <= 1.05 * beam
+    # the plugin's meshing config, not the elbow's, made the mesh: no tendon, no Laplace fibres
+    meshed = json.loads((out / "stages" / "mesh" / "mesh_report.json").read_text())
+    assert [m["fibre_method"] for m in meshed["muscles"].values()] == ["principal_axis"]
+    assert not meshed.get("tendons")
 
 
 def test_unknown_experiment_is_one_line(lab_site, tmp_path):

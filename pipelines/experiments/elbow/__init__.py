@@ -40,6 +40,7 @@ EXPERIMENT = Experiment(
     configure=config.configure,
     mesh_config=meshing.mesh_config,
     mesh_parameters=config.mesh_parameters,
+    landmarks=meshing.required_landmarks,
     model=_model,
     solve=_solve,
     report=_report,

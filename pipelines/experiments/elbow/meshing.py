@@ -17,6 +17,18 @@ FRACTIONS_BY_DEPTH = {"superficial": [0.423, 0.577], "deep": [0.505, 0.495]}
 LANDMARK_REACH = 2.5      # landmark regions' radius in element sizes: they hold nodes at any size
 
 
+def required_landmarks(elbow) -> tuple[str, ...]:
+    """The landmarks the arm needs (``biceps_short_head_origin`` is used where present): the
+    biceps' fibre ends and insertion, and the elbow axis and hand point unless
+    ``experiment.joint`` gives them."""
+    needed = ["biceps_origin", "biceps_musculotendinous_junction", "biceps_insertion"]
+    if elbow.joint.axis is None:
+        needed += ["elbow_axis_medial", "elbow_axis_lateral"]
+    if elbow.joint.hand is None:
+        needed.append("hand")
+    return tuple(needed)
+
+
 def mesh_config(ctx, labels, landmarks: dict) -> dict:
     """The arm's meshing config: the biceps' fibres run from the landmark ``biceps_origin``
     (with ``biceps_short_head_origin`` too where the landmarks have it: the fibres of both

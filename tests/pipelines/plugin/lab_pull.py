@@ -1,5 +1,6 @@
 """A lab's own experiment, outside myomesh: the first bone of the label table clamped at its
-lower end and pulled along z at its upper end by ``strain`` of its height. It uses only
+lower end and pulled along z at its upper end by ``strain`` of its height (the meshing wants a
+muscle too: the first muscle is meshed and left out of the model). It uses only
 myomesh's public API and the experiment interface; tests/pipelines/test_experiment_plugin.py
 registers it through the entry-point group ``myomesh.experiments`` and runs it."""
 
@@ -11,6 +12,7 @@ import numpy as np
 import yaml
 
 from myomesh.atomic import write_json, write_text
+from myomesh.mesh import submesh
 from myomesh.meshfile import read_mesh, write_mesh
 from myomesh.pipelines.context import read_json
 from myomesh.pipelines.experiments import Experiment, ReportSection
@@ -29,13 +31,19 @@ def configure(section) -> Config:
 
 
 def mesh_config(ctx, labels, landmarks) -> dict:
-    return {"bones": [labels.table.with_role("bone")[0].name], "muscles": {},
+    muscle = labels.table.with_role("muscle")[0].name
+    return {"bones": [labels.table.with_role("bone")[0].name],
+            "muscles": {muscle: {"model": "solid", "fibres": {"method": "principal_axis"}}},
             "exports": ["vtu"], "picture": False}
 
 
 def model(ctx) -> dict:
-    mesh = read_mesh(ctx.inputs["mesh"] / "mesh.vtu")
-    h = read_json(ctx.inputs["mesh"] / "mesh_report.json")["element_size_mm"]
+    meshed = read_mesh(ctx.inputs["mesh"] / "mesh.vtu")
+    report = read_json(ctx.inputs["mesh"] / "mesh_report.json")
+    bone_set = next(n for n, role in report["roles"].items() if role == "bone")
+    mesh = submesh(meshed, meshed.hex_sets[bone_set], [], node_sets={}, hex_sets=[bone_set],
+                   truss_sets=[])
+    h = report["element_size_mm"]
     z = mesh.nodes[:, 2]
     mesh.node_sets = {"bottom": np.flatnonzero(z < z.min() + h / 2),
                       "top": np.flatnonzero(z > z.max() - h / 2)}
