@@ -4,6 +4,9 @@
 - :mod:`myomesh.atomic`   write-to-temporary-then-rename, and output-folder confinement.
 - :mod:`myomesh.configio` safe YAML/JSON loading and key validation with deck paths.
 - :mod:`myomesh.meshfile` the myomesh VTU convention (named node/element sets, fibres).
+- :mod:`myomesh.hex8_reference` the trilinear hex's reference element (corners, Gauss rule).
+- :mod:`myomesh.landmarks` named world points (LPS mm) from mappings and 3D Slicer files.
+- :mod:`myomesh.lazy`     the stage packages' public names, each loaded on first use.
 
 The stage packages (``imaging``, ``meshing``, ``solver``, ``pipelines``) import from here; this
 package imports from none of them.

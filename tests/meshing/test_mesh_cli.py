@@ -172,3 +172,37 @@ def test_unreadable_label_map(tmp_path, capsys):
     args = _cylinder(tmp_path, BASE)
     (tmp_path / "labels.nii.gz").write_bytes(b"not an image")
     _fails(args, capsys, "labels.nii.gz: ")
+
+
+def _landmark_ends(radius_mm: float = 2.0) -> dict:
+    return {**BASE, "muscles": {"muscle": {"fibres": {
+        "origin": {"landmark": "bottom", "radius_mm": radius_mm},
+        "insertion": {"landmark": "top", "radius_mm": radius_mm}}}}}
+
+
+def test_slicer_markups_in_ras_give_the_mesh_of_the_lps_mapping(tmp_path):
+    """The cylinder's axis is x = y = 3.5 mm (LPS), its muscle ends z = 0.5 and 8.5 mm."""
+    ends = {"bottom": [3.5, 3.5, 0.5], "top": [3.5, 3.5, 8.5]}
+    (tmp_path / "ends.yaml").write_text(yaml.safe_dump(ends))
+    ras = [{"label": k, "position": [-x, -y, z]} for k, (x, y, z) in ends.items()]
+    (tmp_path / "ends.mrk.json").write_text(json.dumps(
+        {"markups": [{"type": "Fiducial", "coordinateSystem": "RAS", "controlPoints": ras}]}))
+    fibres = []
+    for name in ("ends.yaml", "ends.mrk.json"):
+        folder = tmp_path / name.replace(".", "_")
+        folder.mkdir()
+        args = _cylinder(folder, _landmark_ends())
+        assert main(args + ["--landmarks", str(tmp_path / name)]) == 0
+        fibres.append(read_mesh(Path(args[-1]) / "mesh.vtu").hex_data["fibre"])
+    assert np.median(np.abs(fibres[0][:, 2])) > 0.99
+    np.testing.assert_allclose(fibres[1], fibres[0], rtol=0, atol=1e-12)  # solver rounding
+
+
+def test_missing_landmarks_are_one_error_naming_each(tmp_path, capsys):
+    args = _cylinder(tmp_path, _landmark_ends())
+    (tmp_path / "ends.fcsv").write_text("# CoordinateSystem = LPS\n"
+                                        "p0,3.5,3.5,4,0,0,0,1,1,1,0,middle,,\n")
+    line = _fails(args + ["--landmarks", str(tmp_path / "ends.fcsv")], capsys,
+                  "mesh.yaml: missing landmarks bottom, top (searched ")
+    assert "ends.fcsv" in line and "landmarks found: middle" in line
+    _fails(args, capsys, "missing landmarks bottom, top (searched nowhere")
