@@ -6,6 +6,9 @@ Reading rules (docs/imaging.md):
   its sub-folders; files of one SeriesInstanceUID are merged. Several series and no choice is
   an error listing every series with its description and slice count. ``series`` picks one by
   SeriesInstanceUID, or by SeriesDescription (exact, else a unique case-insensitive substring).
+- A series whose slices carry several EchoTimes (multi-echo MR: one image per echo at every
+  position) is one volume per echo: ``echo`` picks one by 1-based index or EchoTime
+  (:mod:`imaging.echoes`); without a choice the error lists the echoes.
 - Headers are parsed with pydicom. Slices are sorted by their position along the slice normal
   n = row × column of ImageOrientationPatient (file names and InstanceNumber mean nothing).
   The volume's direction columns are (row, column, n), always right-handed, origin the first
@@ -42,6 +45,7 @@ import SimpleITK as sitk
 from pydicom.dataset import Dataset, FileMetaDataset
 from pydicom.uid import ExplicitVRLittleEndian, generate_uid
 
+from myomesh.imaging.echoes import choose_echo, group_echoes
 from myomesh.imaging.volume import Geometry, Provenance, Volume
 from myomesh.atomic import atomic_dir
 from myomesh.errors import ImagingError
@@ -318,15 +322,19 @@ def spacing_problem(along: np.ndarray) -> str | None:
 
 # -- reading -----------------------------------------------------------------------------
 
-def read_dicom(path: str | os.PathLike, *, series: str | None = None,
+def read_dicom(path: str | os.PathLike, *, series: str | None = None, echo=None,
                resample_spacing: float | None = None) -> Volume:
     """A DICOM folder (or one multi-frame file) as a :class:`Volume` (HU for CT).
 
-    ``resample_spacing`` (mm) asks for isotropic resampling; it is also what allows reading a
-    stack with missing slices or mixed spacing (interpolated linearly along the normal).
+    ``echo`` picks one echo of a multi-echo series: a 1-based index (``1``) or an EchoTime
+    with its unit (``"12.6ms"``), see :mod:`imaging.echoes`; a series with several echoes
+    needs it. ``resample_spacing`` (mm) asks for isotropic resampling; it is also what allows
+    reading a stack with missing slices or mixed spacing (interpolated linearly along the
+    normal).
     """
     path = Path(path)
     if path.is_file():
+        _refuse_echo_choice(echo, path)
         return _read_single_file(path, resample_spacing)
     if not path.is_dir():
         raise ImagingError("no such file or folder", where=path)
@@ -336,21 +344,32 @@ def read_dicom(path: str | os.PathLike, *, series: str | None = None,
     info = choose_series(path, found, series)
     _check_unclaimed(path, found, info)
     if len(info.files) == 1:
+        _refuse_echo_choice(echo, path)
         return _read_single_file(Path(info.files[0]), resample_spacing, where=path)
-    headers = [_header(f) for f in info.files]
-    for ds, f in zip(headers, info.files):
+    echoes = group_echoes(info.files, [_header(f) for f in info.files])
+    chosen = choose_echo(echoes, echo, info.uid, path)
+    files, headers = chosen.files, chosen.headers
+    for ds, f in zip(headers, files):
         _check_pixels_present(ds, f)
-    slices = [_plain_slice(ds, f) for ds, f in zip(headers, info.files)]
+    slices = [_plain_slice(ds, f) for ds, f in zip(headers, files)]
     direction = _check_orientation(slices, path)
     tilt = float(headers[0].get("GantryDetectorTilt", 0) or 0)
     slices, along = sort_and_check_positions(slices, direction[:, 2], path, tilt)
     refuse_uneven(along, resample_spacing, path)
     array = _decode_series([s.path for s in slices], path)                 # (ni, nj, nk)
     first = headers[0]
+    notes = ((f"echo {chosen.index} of {len(echoes)}: {chosen.time_text}",)
+             if len(echoes) > 1 else ())
     prov = Provenance(tuple(s.path for s in slices), info.uid,
-                      str(first.get("StudyInstanceUID", "")), info.description)
+                      str(first.get("StudyInstanceUID", "")), info.description, notes)
     return _assemble(array, slices, along, direction, str(first.get("Modality", "OT")), prov,
                      resample_spacing, path)
+
+
+def _refuse_echo_choice(echo, where) -> None:
+    if echo is not None:
+        raise ImagingError("an echo choice applies to a series of single-slice DICOM files, "
+                           "not to a multi-frame file", where=where)
 
 
 def _decode_series(files: list[str], where) -> np.ndarray:

@@ -36,11 +36,15 @@ _MODALITY_NOTE = re.compile(r"myomesh modality=(\w+)")
 
 
 def read_volume(path: str | os.PathLike, *, series: str | None = None,
+                echo: int | str | None = None,
                 resample_spacing: float | None = None) -> Volume:
     """A :class:`Volume` from an image file or a DICOM folder (see the module docstring).
 
-    ``series`` picks a DICOM series by SeriesInstanceUID or description. ``resample_spacing``
-    (mm) resamples to an isotropic grid (and lets a DICOM stack with gaps be interpolated).
+    ``series`` picks a DICOM series by SeriesInstanceUID or description. ``echo`` picks one
+    echo of a multi-echo DICOM series: the 1-based index in increasing EchoTime (``1``,
+    ``"2"``) or the EchoTime with its unit, matched within 0.05 ms (``"12.6ms"``); a series
+    with several echoes needs it (:mod:`imaging.echoes`). ``resample_spacing`` (mm) resamples
+    to an isotropic grid (and lets a DICOM stack with gaps be interpolated).
     """
     path = Path(path)
     if path.is_dir() or image_suffix(path) not in READ_SUFFIXES:
@@ -48,9 +52,10 @@ def read_volume(path: str | os.PathLike, *, series: str | None = None,
             raise ImagingError(f"unsupported file type {image_suffix(path) or '(none)'}: "
                                f"expected {', '.join(READ_SUFFIXES)}, a DICOM file or a "
                                "DICOM folder", where=path)
-        return read_dicom(path, series=series, resample_spacing=resample_spacing)
-    if series is not None:
-        raise ImagingError("a series choice applies to DICOM folders only", where=path)
+        return read_dicom(path, series=series, echo=echo, resample_spacing=resample_spacing)
+    if series is not None or echo is not None:
+        what = "a series" if series is not None else "an echo"
+        raise ImagingError(f"{what} choice applies to DICOM folders only", where=path)
     image = read_image_file(path)
     if image.GetNumberOfComponentsPerPixel() != 1:
         raise ImagingError(f"{image.GetNumberOfComponentsPerPixel()} components per voxel: "
