@@ -101,6 +101,10 @@ def laplace_fibres(mesh: Mesh, hex_ids: np.ndarray, origin_nodes: np.ndarray,
                            f"{int((origin & insertion).sum())} nodes")
     reached_node = _reached_nodes(hexes_local, n, origin, insertion, muscle, unreached)
     reached = reached_node[hexes_local[:, 0]]                        # (e,) element reached
+    towards = mesh.nodes[insertion_nodes].mean(0) - mesh.nodes[origin_nodes].mean(0)
+    if not reached.any():     # no piece holds both ends: every element is unreached
+        return LaplaceFibres(hex_ids, principal_axis_fibres(mesh, hex_ids, towards),
+                             np.full(mesh.n_nodes, np.nan), 0.0, 0, 0, len(hex_ids))
 
     coords = mesh.nodes[conn]                                        # (e, 8, 3)
     k = laplace_stiffness(coords[reached], hexes_local[reached], n)
@@ -136,7 +140,6 @@ def laplace_fibres(mesh: Mesh, hex_ids: np.ndarray, origin_nodes: np.ndarray,
     fibres = np.empty((len(hex_ids), 3))                             # (e, 3)
     fibres[reached] = fib
     if not reached.all():
-        towards = mesh.nodes[insertion_nodes].mean(0) - mesh.nodes[origin_nodes].mean(0)
         fibres[~reached] = principal_axis_fibres(mesh, hex_ids, towards)[0]
     potential = np.full(mesh.n_nodes, np.nan)
     potential[local_nodes] = u

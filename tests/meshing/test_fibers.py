@@ -194,6 +194,24 @@ def test_disconnected_piece_can_take_the_principal_axis():
     assert res.residual <= 1e-10
 
 
+def test_pieces_holding_one_end_each_all_take_the_principal_axis():
+    # Origin in one piece, insertion in the other (a thin muscle broken by coarse elements):
+    # no piece can carry a potential, so with the fallback every element gets the axis.
+    labels = np.zeros((2, 2, 9), int)
+    labels[:, :, :4] = 1
+    labels[:, :, 5:] = 1
+    mesh = voxel_mesh(labels, {1: "muscle"})
+    z = mesh.nodes[:, 2]
+    res = laplace_fibres(mesh, np.arange(mesh.n_hexes), np.flatnonzero(z == 0),
+                         np.flatnonzero(z == 9), unreached="principal_axis")
+    assert res.n_unreached == mesh.n_hexes == 32
+    np.testing.assert_allclose(res.fibres, np.tile([0.0, 0.0, 1.0], (32, 1)), atol=1e-9)
+    assert np.isnan(res.potential).all()
+    with pytest.raises(MeshingError, match="disconnected piece of 16 elements"):
+        laplace_fibres(mesh, np.arange(mesh.n_hexes), np.flatnonzero(z == 0),
+                       np.flatnonzero(z == 9))
+
+
 def test_overlapping_regions_are_refused():
     mesh = voxel_mesh(np.ones((2, 2, 3), int), {1: "muscle"})
     with pytest.raises(MeshingError, match="share 1 nodes"):
