@@ -6,15 +6,16 @@ writes a bundle into an output folder. The config keys are documented in
 
 1. hex-mesh the muscles, bones and tendon labels (``meshing.hexmesh.hexmesh_from_labels``);
 2. per muscle: origin and insertion node groups (``meshing.attachments``; node sets
-   ``<muscle>_origin`` / ``<muscle>_insertion``), fibres (``meshing.fibers``), fibre-type
+   ``<muscle>_origin`` / ``<muscle>_insertion``), fibres (``meshing.fibers``), fibre length,
+   pennation and PCSA (``meshing.architecture``; per-hex ``fibre_length`` mm), fibre-type
    fractions (``meshing.fractions``);
 3. tendon trusses (``meshing.tendons``) and line-of-action muscles;
 4. tendon-label hexes (used to find contacts and route tendons) and line muscles' hexes are
    removed, unused nodes dropped and every set renumbered;
 5. per-hex quality (``meshing.quality``) and fibre-field checks.
 
-Non-muscle hexes carry ``fibre`` = (0, 0, 0) and ``fractions`` = 0 in every column: they have
-no active part. Muscle rows of ``fractions`` sum to 1.
+Non-muscle hexes carry ``fibre`` = (0, 0, 0), ``fibre_length`` = 0 and ``fractions`` = 0 in
+every column: they have no active part. Muscle rows of ``fractions`` sum to 1.
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ import numpy as np
 
 from myomesh.imaging.volume import LabelMap
 from myomesh.meshing import fractions as fr
+from myomesh.meshing.architecture import muscle_architecture
 from myomesh.meshing.attachments import Patch, boundary_nodes, choose_ends, contact_patches, \
     farthest_patch, median_edge_mm, nodes_near_point
 from myomesh.meshing.fibers import fibre_field_checks, laplace_fibres, principal_axis_fibres
@@ -35,6 +37,7 @@ from myomesh.meshing.hexmesh import INTERFACE_MODES, PARTIAL_VOLUME_RULES, hexme
 from myomesh.meshing.quality import hex_quality
 from myomesh.meshing.tendons import add_trusses, attachment_candidates, line_of_action_trusses, \
     tendon_trusses
+from myomesh import tissue
 from myomesh.configio import Section
 from myomesh.errors import ConfigError, MeshingError
 from myomesh.mesh import Mesh, submesh
@@ -42,7 +45,7 @@ from myomesh.mesh import Mesh, submesh
 FIBRE_METHODS = ("laplace", "principal_axis")
 FRACTION_RULES = ("uniform", "depth", "proximal_distal", "image")
 MUSCLE_MODELS = ("solid", "line")
-DEFAULT_TENDON_MODULUS_MPA = 1200.0   # human tendon, ~1.2 GPa (Maganaris & Paul 1999)
+DEFAULT_TENDON_MODULUS_MPA = tissue.TENDON_YOUNGS_MODULUS_MPA   # myomesh/tissue.py
 
 
 @dataclass
@@ -124,6 +127,7 @@ def mesh_from_labels(labels: LabelMap, config: Section | dict,
     names = [m.name for m in muscles] + list(bones) + list(tendon_labels)
     mesh = hexmesh_from_labels(labels, element_size_mm=h, names=names, **hex_options)
     fibre = np.zeros((mesh.n_hexes, 3))
+    fibre_length = np.zeros(mesh.n_hexes)
     frac = np.zeros((mesh.n_hexes, len(fibre_types)))
     partners = {n: mesh.hex_sets[n] for n in list(bones) + list(tendon_labels)}
     report: dict[str, Any] = {"element_size_mm": h, **hex_options, "muscles": {},
@@ -132,19 +136,24 @@ def mesh_from_labels(labels: LabelMap, config: Section | dict,
     for muscle in muscles:
         step(f"fibres {muscle.name}")
         ids = mesh.hex_sets[muscle.name]
-        entry, (origin, insertion), fib = _muscle_fibres(mesh, muscle, partners, landmarks,
-                                                         contact_tol, report["warnings"])
+        entry, (origin, insertion), fib, potential = _muscle_fibres(
+            mesh, muscle, partners, landmarks, contact_tol, report["warnings"])
         fibre[ids] = fib
         ends[muscle.name] = (origin, insertion)
         if origin is not None:
             mesh.node_sets[f"{muscle.name}_origin"] = origin
             mesh.node_sets[f"{muscle.name}_insertion"] = insertion
         entry["fibre_checks"] = fibre_field_checks(mesh, ids, fib)
+        step(f"architecture {muscle.name}")
+        architecture = muscle_architecture(mesh, ids, fib, origin, insertion, potential)
+        fibre_length[ids] = architecture.fibre_length_mm
+        entry["architecture"] = architecture.summary
         step(f"fractions {muscle.name}")
         frac[ids], entry["fractions"] = _muscle_fractions(mesh, ids, muscle, fibre_types,
                                                           origin, insertion)
         report["muscles"][muscle.name] = entry
     mesh.hex_data["fibre"] = fibre
+    mesh.hex_data["fibre_length"] = fibre_length
     mesh.hex_data["fractions"] = frac
     mesh.fibre_types = fibre_types
 
@@ -248,12 +257,29 @@ def _region(mesh: Mesh, sel, key: str, section: Section, muscle_ids: np.ndarray,
         if name not in mesh.node_sets:
             raise section.error(key, f"no node set {name!r}")
         nodes = np.intersect1d(mesh.node_sets[name], surface)
+    elif sel.has("principal_end"):
+        nodes = _principal_end(mesh, muscle_ids, surface, sel)
     else:
         point, radius = _sphere(sel, landmarks)
         nodes = nodes_near_point(mesh, surface, point, radius)
     if nodes.size == 0:
         raise section.error(key, "selects no node on the muscle surface")
     return nodes
+
+
+def _principal_end(mesh: Mesh, muscle_ids: np.ndarray, surface: np.ndarray,
+                   sel: Section) -> np.ndarray:
+    """``{principal_end: upper | lower, fraction: f}``: the muscle's surface nodes within
+    ``f`` (default 0.05) of its extent along its principal axis from the upper (larger world
+    z, superior in LPS) or lower extreme."""
+    end = sel.string("principal_end", choices=("upper", "lower"))
+    fraction = sel.number("fraction", 0.05, positive=True, maximum=0.45)
+    sel.done()
+    axis = principal_axis_fibres(mesh, muscle_ids, np.array([0.0, 0.0, 1.0]))[0]   # (3,)
+    s = mesh.nodes[surface] @ axis                                                # (b,)
+    reach = fraction * (s.max() - s.min())
+    keep = s >= s.max() - reach if end == "upper" else s <= s.min() + reach
+    return surface[keep]
 
 
 def _sphere(sel: Section, landmarks) -> tuple[np.ndarray, float]:
@@ -277,7 +303,8 @@ def _sphere(sel: Section, landmarks) -> tuple[np.ndarray, float]:
 
 
 def _muscle_fibres(mesh, muscle: _Muscle, partners, landmarks, tol, warnings):
-    """(report entry, (origin, insertion) node ids or (None, None), fibres (e, 3))."""
+    """(report entry, (origin, insertion) node ids or (None, None), fibres (e, 3), the
+    Laplace potential (n_nodes,) or None)."""
     sec = muscle.fibres
     ids = mesh.hex_sets[muscle.name]
     method = sec.string("method", "laplace", choices=FIBRE_METHODS)
@@ -317,10 +344,10 @@ def _muscle_fibres(mesh, muscle: _Muscle, partners, landmarks, tol, warnings):
         if result.n_unreached:
             warnings.append(f"{muscle.name}: {result.n_unreached} elements in pieces without "
                             "both ends got the principal axis")
-        return entry, (origin, insertion), result.fibres
+        return entry, (origin, insertion), result.fibres, result.potential
     towards = None if origin is None else (mesh.nodes[insertion].mean(0)
                                            - mesh.nodes[origin].mean(0))
-    return entry, (origin, insertion), principal_axis_fibres(mesh, ids, towards)
+    return entry, (origin, insertion), principal_axis_fibres(mesh, ids, towards), None
 
 
 def _complete_ends(origin, insertion, patches, muscle, mesh):

@@ -25,7 +25,8 @@ from typing import Any
 from myomesh import tissue
 from myomesh.configio import Section
 from myomesh.errors import ConfigError
-from myomesh.pipelines.experiments import DEFAULT, load_experiment
+from myomesh.pipelines.context import PHANTOM
+from myomesh.pipelines.experiments import DEFAULT, PHANTOM_DEFAULT, load_experiment
 
 STAGES = ("ingest", "segment", "mesh", "qa", "model", "solve", "report")
 
@@ -120,7 +121,8 @@ class StudyConfig:
     segment: SegmentConfig = field(default_factory=SegmentConfig)
     mesh: MeshConfig = field(default_factory=MeshConfig)
     model: ModelConfig = field(default_factory=ModelConfig)
-    experiment: ExperimentChoice = field(default_factory=lambda: _experiment(Section({}, None)))
+    experiment: ExperimentChoice = field(
+        default_factory=lambda: _experiment(Section({}, None), PHANTOM_DEFAULT))
     report: ReportConfig = field(default_factory=ReportConfig)
     source: str | None = None
 
@@ -138,11 +140,12 @@ def _refuse_moved(s: Section) -> None:
                                f"docs/config.md)")
 
 
-def load_config(path: str | os.PathLike | None, *, labels: str | None = None,
-                label_table: str | None = None) -> StudyConfig:
-    """Parse a study YAML/JSON (``None`` -> all defaults). ``labels`` and ``label_table``
-    (the command line's ``--labels``/``--table``) replace ``input.labels`` and
-    ``input.label_table``. Raises :class:`ConfigError`."""
+def load_config(path: str | os.PathLike | None, *, source: str | None = PHANTOM,
+                labels: str | None = None, label_table: str | None = None) -> StudyConfig:
+    """Parse a study YAML/JSON (``None`` -> all defaults) for the INPUT ``source`` (the
+    default experiment is the elbow for the phantom, isometric for anything else).
+    ``labels`` and ``label_table`` (the command line's ``--labels``/``--table``) replace
+    ``input.labels`` and ``input.label_table``. Raises :class:`ConfigError`."""
     root = Section({}, None) if path is None else Section.load(path)
     _refuse_moved(root)
     inputs = _input(root.section("input", {}))
@@ -158,7 +161,8 @@ def load_config(path: str | os.PathLike | None, *, labels: str | None = None,
         segment=_segment(root.section("segment", {}), inputs),
         mesh=_mesh(root.section("mesh", {})),
         model=_model(root.section("model", {})),
-        experiment=_experiment(root.section("experiment", {})),
+        experiment=_experiment(root.section("experiment", {}),
+                               PHANTOM_DEFAULT if source == PHANTOM else DEFAULT),
         report=_report(root.section("report", {})),
         source=None if path is None else str(path),
     )
@@ -166,8 +170,8 @@ def load_config(path: str | os.PathLike | None, *, labels: str | None = None,
     return cfg
 
 
-def _experiment(s: Section) -> ExperimentChoice:
-    name = s.string("name", DEFAULT)
+def _experiment(s: Section, default: str) -> ExperimentChoice:
+    name = s.string("name", default)
     experiment, module = load_experiment(name, where=f"{s.source or 'config'}: "
                                                      f"{s.key_path('name')}")
     return ExperimentChoice(name=name, config=experiment.configure(s), module=module)
@@ -267,7 +271,7 @@ def stage_parameters(cfg: StudyConfig, stage: str) -> dict:
     return table[stage]
 
 
-def template(experiment: str = DEFAULT) -> str:
+def template(experiment: str = PHANTOM_DEFAULT) -> str:
     """The commented study config with every default, ``experiment``'s section included."""
     plugin, _ = load_experiment(experiment)
     return _TEMPLATE.format(bone_e=tissue.BONE_YOUNGS_MODULUS_MPA,

@@ -122,7 +122,11 @@ def quality_histograms(metrics: list[tuple[str, np.ndarray, tuple[float, float]]
     for ax, (name, values, (lo, hi)) in zip(axes.ravel(), metrics):
         values = np.asarray(values, dtype=float).ravel()
         bad = int(np.count_nonzero((values < lo) | (values > hi)))
-        ax.hist(values, bins=40, color="#4477aa")
+        # values equal to rounding (voxel cubes all score the same) get a visible bin width
+        width = max(0.05 * float(np.abs(values).max(initial=0.0)), 1e-3)
+        spread = None if np.ptp(values) > 1e-9 * width else (values.min() - width,
+                                                              values.max() + width)
+        ax.hist(values, bins=40, range=spread, color="#4477aa")
         ax.axvspan(lo, min(hi, max(values.max(), lo) * 1.05 + 1e-9), color="#228833",
                    alpha=0.15, label=f"acceptable [{lo:g}, {hi:g}]")
         ax.set_xlabel(name.replace("_", " "))

@@ -7,7 +7,7 @@ from pathlib import Path
 from myomesh.atomic import write_text
 from myomesh.errors import InputError
 from myomesh.pipelines.config import load_config, template
-from myomesh.pipelines.experiments import DEFAULT
+from myomesh.pipelines.experiments import PHANTOM_DEFAULT
 
 NAME = "config"
 HELP = "study config helpers: 'init PATH' writes a commented template"
@@ -18,8 +18,8 @@ def add_arguments(parser) -> None:
     init = sub.add_parser("init", help="write the commented template to PATH")
     init.add_argument("path", help="the YAML file to write (refused if it exists)")
     init.add_argument("--force", action="store_true", help="overwrite an existing file")
-    init.add_argument("--experiment", default=DEFAULT,
-                      help=f"the experiment whose section to write (default {DEFAULT}; "
+    init.add_argument("--experiment", default=PHANTOM_DEFAULT,
+                      help=f"the experiment whose section to write (default {PHANTOM_DEFAULT}; "
                            "myomesh experiments lists them)")
 
 

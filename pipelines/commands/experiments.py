@@ -4,7 +4,7 @@
 from __future__ import annotations
 
 from myomesh.errors import MyomeshError
-from myomesh.pipelines.experiments import DEFAULT, available, load_experiment
+from myomesh.pipelines.experiments import DEFAULT, PHANTOM_DEFAULT, available, load_experiment
 
 NAME = "experiments"
 HELP = "list the installed experiments (the model, solve and report stages of 'run')"
@@ -16,7 +16,8 @@ def add_arguments(parser) -> None:
 
 def run(args) -> int:
     for name, value in available().items():
-        default = " (default)" if name == DEFAULT else ""
+        default = {DEFAULT: " (default)", PHANTOM_DEFAULT: " (default for the phantom)"}.get(
+            name, "")
         try:
             print(f"{name}{default}: {load_experiment(name)[0].summary}  [{value}]")
         except MyomeshError as exc:

@@ -34,7 +34,8 @@ def add_arguments(parser) -> None:
 
 def run(args) -> int:
     console = Console(stderr=True)
-    cfg = load_config(args.config, labels=args.labels, label_table=args.table)
+    cfg = load_config(args.config, source=args.input, labels=args.labels,
+                      label_table=args.table)
     summary = run_pipeline(args.input, args.out, cfg, force=args.force,
                            from_stage=args.from_stage, until_stage=args.until_stage,
                            console=console, dry_run=args.dry_run)

@@ -12,7 +12,9 @@ the entry-point group ``myomesh.experiments``, so a lab adds its own without edi
 The study config chooses one with ``experiment: {name: knee, ...its own keys}``; the
 experiment validates its own keys (:attr:`Experiment.configure`). ``myomesh experiments``
 lists what is installed. myomesh ships ``elbow``, the torque-angle experiment of Stojanovic &
-Kojic section 3.2 (:mod:`myomesh.pipelines.experiments.elbow`).
+Kojic section 3.2 (:mod:`myomesh.pipelines.experiments.elbow`), the default for the phantom,
+and ``isometric`` (:mod:`myomesh.pipelines.experiments.isometric`), every muscle of a label
+table held and activated, the default for any other input.
 
 What each hook receives (:class:`myomesh.pipelines.context.StageContext` is the stage's view:
 its output folder ``work``, its upstream folders ``inputs``, the study config ``config`` and
@@ -45,7 +47,8 @@ from typing import Any
 from myomesh.errors import ConfigError
 
 GROUP = "myomesh.experiments"
-DEFAULT = "elbow"
+PHANTOM_DEFAULT = "elbow"        # the experiment of the synthetic arm
+DEFAULT = "isometric"            # the experiment of any other input
 
 
 @dataclass(frozen=True)

@@ -8,6 +8,7 @@ import pytest
 from myomesh.errors import InputError
 from myomesh.mesh import Mesh
 from myomesh.pipelines.experiments.elbow import arm
+from myomesh.pipelines.muscle_law import hill_parameters
 from myomesh.pipelines.experiments.elbow.config import JointConfig, ProtocolConfig
 
 
@@ -258,11 +259,14 @@ def test_passive_stress_defaults_to_the_maximal_isometric_stress():
     from myomesh.errors import ConfigError
     types = [{"name": "type_I", "library": "type_I", "fraction": 0.45},
              {"name": "type_IIa", "library": "type_IIa", "fraction": 0.55}]
-    assert arm.hill_parameters({}, True, types)["passive_stress"] == pytest.approx(0.9 * 0.30)
+    assert hill_parameters({}, True, types, "hill")["passive_stress"] == \
+        pytest.approx(0.9 * 0.30)
     mixed = {"phi": 0.8, "fibre_types": [{"name": "a", "library": "type_I", "fraction": 0.5},
                                          {"name": "b", "sigma0": 0.2, "fraction": 0.5}]}
-    assert arm.hill_parameters(mixed, True, types)["passive_stress"] == pytest.approx(0.8 * 0.25)
-    assert arm.hill_parameters({"passive_stress": 0.1}, True, types)["passive_stress"] == 0.1
-    assert "passive_stress" not in arm.hill_parameters({}, False, types)
+    assert hill_parameters(mixed, True, types, "hill")["passive_stress"] == \
+        pytest.approx(0.8 * 0.25)
+    assert hill_parameters({"passive_stress": 0.1}, True, types, "hill")["passive_stress"] == 0.1
+    assert "passive_stress" not in hill_parameters({}, False, types, "hill")
     with pytest.raises(ConfigError, match=r"fibre_types\[0\].*library type or sigma0"):
-        arm.hill_parameters({"fibre_types": [{"name": "a", "fraction": 1.0}]}, True, types)
+        hill_parameters({"fibre_types": [{"name": "a", "fraction": 1.0}]}, True, types,
+                        "hill")

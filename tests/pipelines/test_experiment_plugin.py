@@ -51,7 +51,8 @@ def test_experiments_lists_the_plugin_and_the_elbow(lab_site):
     done = myomesh(lab_site, "experiments")
     assert done.returncode == 0, done.stderr
     lines = done.stdout.splitlines()
-    assert any(line.startswith("elbow (default): ") for line in lines)
+    assert any(line.startswith("elbow (default for the phantom): ") for line in lines)
+    assert any(line.startswith("isometric (default): ") for line in lines)
     assert any(line.startswith("lab_pull: pull the first bone along z") for line in lines)
 
 
@@ -88,4 +89,4 @@ def test_unknown_experiment_is_one_line(lab_site, tmp_path):
                    "--config", str(config))
     assert done.returncode == 2
     assert done.stderr.strip().count("\n") == 0
-    assert "unknown experiment 'lab_pul'; installed: elbow, lab_pull" in done.stderr
+    assert "unknown experiment 'lab_pul'; installed: elbow, isometric, lab_pull" in done.stderr

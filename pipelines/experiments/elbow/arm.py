@@ -57,10 +57,10 @@ from myomesh.mesh import Mesh, submesh
 from myomesh.meshing.export.deck import mesh_fibre_types
 from myomesh.meshing.tendons import add_trusses, tendon_trusses
 from myomesh.pipelines.context import read_json
+from myomesh.pipelines.muscle_law import hill_parameters, max_isometric_stress
 from myomesh.pipelines.experiments.elbow.architecture import (Architecture, fusiform_architecture,
                                                               principal_axis)
 from myomesh.pipelines.experiments.elbow.meshing import BONES, MUSCLE
-from myomesh.solver.materials.fibre_library import library_fibre
 
 UPPER_ARM, FOREARM_BONES = BONES[0], BONES[1:]
 FIXED_FRACTION = 0.15          # proximal fraction of the humerus length that is clamped
@@ -307,46 +307,13 @@ def arm_part(mesh: Mesh, hex_sets: list[str], truss_sets: list[str],
                    node_sets, hex_sets, truss_sets)
 
 
+HILL_KEY = "experiment.muscle.hill"   # where the biceps' Hill overrides come from
+
 # Solver material types (solver/materials registry names).
 BONE_TYPE = "neo_hookean"
 TENDON_TYPE = "tendon_linear"
 MUSCLE_HEX_TYPE = "hill_muscle"
 MUSCLE_TRUSS_TYPE = "hill_truss"
-
-def max_isometric_stress(hill: dict) -> float:
-    """``phi sum_i fraction_i sigma0_i`` (MPa) of the Hill parameters ``hill``: each fibre
-    type's ``sigma0``, or its library type's."""
-    total = 0.0
-    for i, entry in enumerate(hill["fibre_types"]):
-        try:
-            sigma0 = entry["sigma0"] if "sigma0" in entry else \
-                library_fibre(entry["library"]).sigma0
-            total += float(entry["fraction"]) * float(sigma0)
-        except (KeyError, TypeError, ValueError) as exc:
-            raise ConfigError(f"needs a numeric fraction and a library type or sigma0 ({exc})",
-                              where=f"experiment.muscle.hill.fibre_types[{i}]") from None
-    try:
-        return float(hill["phi"]) * total
-    except (TypeError, ValueError):
-        raise ConfigError(f"expected a number, found {hill['phi']!r}",
-                          where="experiment.muscle.hill.phi") from None
-
-
-def hill_parameters(overrides: dict, hex3d: bool, fibre_types: list[dict]) -> dict:
-    """The Hill material parameters of the biceps (docs/fiber.md keys) with ``overrides``:
-    the tissue defaults' phi and E_E and the mesh's ``fibre_types`` (meshing/export/deck.py:
-    mesh_fibre_types; the per-element fractions of the hexes take precedence over their mean).
-    The 3-D biceps adds the tissue defaults' connective matrix and Thelen's (2003) passive
-    tension scaled by the maximal isometric stress phi sigma0; without it, or with a linear
-    0.45 MPa (Morrow et al. 2010's small-strain modulus), the fleshy ends localised on the
-    descending limb of Gordon's curve in the eccentric return (fibre stretch up to 1.8;
-    docs/validation.md)."""
-    hill = {**tissue.MUSCLE_HILL, "fibre_types": fibre_types,
-            **(tissue.MUSCLE_MATRIX if hex3d else {}), **overrides}
-    if hex3d and "passive_stress" not in overrides:
-        hill["passive_stress"] = round(max_isometric_stress(hill), 6)
-    return hill
-
 
 def tendon_modulus(mesh: Mesh, truss_sets: list[str]) -> float:
     """The Young's modulus (MPa) the mesh stage gave the tendon trusses of ``truss_sets``
@@ -375,7 +342,7 @@ def build_deck(mesh: Mesh, frame: ElbowFrame, bone, elbow, element_size_mm: floa
     tendons, lines = muscle_truss_sets(mesh)
     hex3d = muscle_cfg.kind == "hex3d"
     muscle_type = MUSCLE_HEX_TYPE if hex3d else MUSCLE_TRUSS_TYPE
-    hill = hill_parameters(muscle_cfg.hill, hex3d, fibre_types)
+    hill = hill_parameters(muscle_cfg.hill, hex3d, fibre_types, HILL_KEY)
     blocks = [{"name": b, "material": "bone", "hex_set": b, "formulation": "standard"}
               for b in (UPPER_ARM, *FOREARM_BONES) if b in mesh.hex_sets]
     materials = {"bone": {"type": BONE_TYPE, "E": bone.youngs_modulus_mpa,
@@ -500,7 +467,7 @@ def model_stage(ctx) -> dict:
     info = {"frame": asdict(frame), "distal_truss_set": distal,
             "muscle_kind": elbow.muscle.kind,
             "max_isometric_stress_mpa": max_isometric_stress(
-                hill_parameters(elbow.muscle.hill, hex3d, fibre_types)),
+                hill_parameters(elbow.muscle.hill, hex3d, fibre_types, HILL_KEY), HILL_KEY),
             "prestretch": elbow.muscle.prestretch,
             "element_size_mm": element_size,
             "moment_arm_imaged_mm": tendon_moment_arm(arm, distal, arm.nodes, frame,

@@ -1,0 +1,64 @@
+"""The isometric experiment's meshing config (docs/mesh_config.md), built from the label
+table alone: every ``muscle`` label a Laplace-fibred solid, every ``bone`` label a bone, every
+``tendon`` label a tendon label. A muscle's origin and insertion are its contacts with the
+bones and tendon labels (``auto``) where the table has any, else its two ends along its
+principal axis (``principal_end``, upper = origin); ``experiment.ends`` overrides them per
+muscle and ``experiment.tendons`` adds tendon trusses. One fibre type, ``generic``
+(solver/materials/fibre_library.py), fills every muscle. Each label keeps its largest
+connected piece only (``keep_largest_component``): a piece the segmentation left apart from
+the muscle's two ends would be held by nothing.
+"""
+
+from __future__ import annotations
+
+from myomesh.errors import ConfigError, InputError
+
+FIBRE_TYPES = ("generic",)
+
+
+def muscle_names(labels) -> list[str]:
+    """The muscle labels of the table; an error naming the label map when there is none."""
+    names = [e.name for e in labels.table.with_role("muscle")]
+    if not names:
+        source = (labels.provenance.source_files or ("the label map",))[0]
+        raise InputError("the label table names no muscle (role: muscle): give a label table "
+                         "with roles (docs/your_own_data.md)", where=source)
+    return names
+
+
+def mesh_config(ctx, labels, landmarks: dict) -> dict:
+    """The meshing config of the module docstring."""
+    cfg = ctx.experiment_config
+    muscles = muscle_names(labels)
+    bones = [e.name for e in labels.table.with_role("bone")]
+    tendon_labels = [e.name for e in labels.table.with_role("tendon")]
+    where = f"{ctx.config.source or 'config'}: experiment"
+    for key, given in (("ends", cfg.ends), ("tendons", cfg.tendons)):
+        unknown = sorted(set(given) - set(muscles))
+        if unknown:
+            raise ConfigError(f"{', '.join(unknown)}: not a muscle of the label table "
+                              f"(muscles: {', '.join(muscles)})", where=f"{where}.{key}")
+    automatic = bones or tendon_labels
+    config: dict = {"bones": bones, "tendon_labels": tendon_labels,
+                    "keep_largest_component": True,
+                    "fibre_types": list(FIBRE_TYPES), "muscles": {},
+                    "surfaces": {"enabled": True, "format": "stl"}, "exports": ["vtu"],
+                    "picture": False}
+    for name in muscles:
+        ends = cfg.ends.get(name, {})
+        fibres = {"method": "laplace", "fallback": "principal_axis"}
+        for end, extreme in (("origin", "upper"), ("insertion", "lower")):
+            fibres[end] = ends.get(end, "auto" if automatic else
+                                   {"principal_end": extreme, "fraction": cfg.end_fraction})
+        config["muscles"][name] = {"model": "solid", "fibres": fibres,
+                                   "tendons": _tendons(cfg.tendons.get(name, []), name,
+                                                       ctx.config.model.tendon, where)}
+    return config
+
+
+def _tendons(specs, muscle: str, tendon, where: str) -> list[dict]:
+    """The muscle's tendon specs with the study's tendon modulus where they give none."""
+    if not isinstance(specs, list) or not all(isinstance(t, dict) for t in specs):
+        raise ConfigError(f"expected a list of tendons {{name, end, bone, ...}}, found {specs!r}",
+                          where=f"{where}.tendons.{muscle}")
+    return [{"modulus_mpa": tendon.youngs_modulus_mpa, **spec} for spec in specs]

@@ -1,0 +1,116 @@
+"""The isometric experiment's model stage: a solver deck (docs/deck.md) that holds every muscle
+at its imaged length and activates it.
+
+- Each muscle label is one ``hill_muscle`` block (myomesh/pipelines/muscle_law.py: the tissue
+  defaults with the stiffer ISOMETRIC_MATRIX, the mesh's fibre types, ``experiment.hill``
+  overrides) at ``experiment.prestretch``.
+- Each muscle end is held: the end's node set (``<muscle>_origin`` / ``<muscle>_insertion``,
+  as the mesh stage found them) is fixed, unless a tendon of ``experiment.tendons`` leaves
+  from it; then its tendon trusses (``tendon_linear``, the modulus the mesh gave them) hold it
+  from the bone.
+- Bones are neo-Hookean (``model.bone``) with every node fixed: an isometric test holds them.
+- Activation rises linearly from 0 to ``max_activation`` over ``activation_ramp_s`` and is
+  held for ``hold_s``; one step of ``steps`` increments, a frame written at every increment.
+
+A muscle the mesh stage gave no origin or insertion cannot be held: that is one error naming
+the muscles, before any deck is written. The deck is validated by the solver's own reader
+(``load_deck``) before it is written.
+"""
+
+from __future__ import annotations
+
+import yaml
+
+from myomesh import tissue
+from myomesh.atomic import write_json, write_text
+from myomesh.errors import InputError
+from myomesh.meshfile import read_mesh, write_mesh
+from myomesh.meshing.export.deck import mesh_fibre_types
+from myomesh.pipelines.context import read_json
+from myomesh.pipelines.muscle_law import hill_parameters, max_isometric_stress
+
+HILL_KEY = "experiment.hill"
+# The connective matrix of a muscle held at both ends and fully activated: 5x the tissue
+# default's shear modulus (myomesh/tissue.py), 10x its bulk modulus (nu 0.45 kept). With the
+# passive-muscle default of 10 kPa three of the twenty real thigh muscles (10 mm hexes)
+# inverted an element next to a clamped end at full activation; with 50 kPa all twenty solve,
+# and the end force of one moved by 3.6 % between 10 and 50 kPa (docs/validation.md).
+# Active muscle is stiffer across its fibres than passive muscle.
+ISOMETRIC_MATRIX = {"shear_modulus": 0.05, "bulk_modulus": 0.5}
+
+
+def muscle_ends(cfg, muscle: str) -> dict[str, str | None]:
+    """End (origin/insertion) -> the tendon truss set that holds it, or None (fixed)."""
+    held = {t.get("end"): t.get("name") for t in cfg.tendons.get(muscle, [])}
+    return {end: held.get(end) for end in ("origin", "insertion")}
+
+
+def build_deck(mesh, roles: dict[str, str], study, cfg, mesh_file: str = "mesh.vtu") -> dict:
+    """The deck of the module docstring for ``mesh`` with the set ``roles`` of the mesh stage
+    (set name -> bone | muscle | tendon)."""
+    muscles = [n for n, r in roles.items() if r == "muscle"]
+    unheld = [m for m in muscles if {f"{m}_origin", f"{m}_insertion"} - set(mesh.node_sets)]
+    if unheld:
+        raise InputError(f"muscle{'s' if len(unheld) > 1 else ''} {', '.join(unheld)} "
+                         f"{'have' if len(unheld) > 1 else 'has'} no origin or insertion region "
+                         f"(mesh_report.json warnings say why), so nothing would hold "
+                         f"{'them' if len(unheld) > 1 else 'it'}: give experiment.ends",
+                         where=mesh_file)
+    t_end = cfg.activation_ramp_s + cfg.hold_s
+    materials, blocks, bcs = {}, [], []
+    for name in [n for n, r in roles.items() if r == "bone"]:
+        materials[name] = {"type": "neo_hookean", "E": study.model.bone.youngs_modulus_mpa,
+                           "nu": study.model.bone.poisson_ratio}
+        blocks.append({"name": name, "material": name, "hex_set": name,
+                       "formulation": "standard"})
+        bcs.append({"type": "fixed", "node_set": name})
+    for name in muscles:
+        hill = hill_parameters({**ISOMETRIC_MATRIX, **cfg.hill}, True,
+                               mesh_fibre_types(mesh, mesh.hex_sets[name]), HILL_KEY)
+        materials[name] = {"type": "hill_muscle", "prestretch": cfg.prestretch, **hill}
+        blocks.append({"name": name, "material": name, "hex_set": name,
+                       "formulation": tissue.MUSCLE_HEX_FORMULATION,
+                       "activation": "activation"})
+        for end, tendon in muscle_ends(cfg, name).items():
+            if tendon is None:
+                bcs.append({"type": "fixed", "node_set": f"{name}_{end}"})
+    for name in [n for n, r in roles.items() if r == "tendon"]:
+        modulus = mesh.truss_data["modulus"][mesh.truss_sets[name]]
+        materials[name] = {"type": "tendon_linear", "E": float(modulus.max())}
+        blocks.append({"name": name, "material": name, "truss_set": name})
+    return {"version": 1, "mesh": mesh_file,
+            "curves": {"activation": [[0.0, 0.0], [cfg.activation_ramp_s, cfg.max_activation]]
+                       + ([[t_end, cfg.max_activation]] if cfg.hold_s > 0 else [])},
+            "materials": materials, "blocks": blocks, "bcs": bcs,
+            "steps": [{"name": "activate", "t_end": round(t_end, 9),
+                       "dt": round(t_end / cfg.steps, 9), "output_every": 1}]}
+
+
+def model_stage(ctx) -> dict:
+    """Write ``deck.yaml`` + ``mesh.vtu`` and ``muscles.json`` (per muscle: its architecture
+    from the mesh stage, its maximal isometric stress and force)."""
+    from myomesh.solver import load_deck
+    cfg = ctx.experiment_config
+    mesh_dir = ctx.inputs["mesh"]
+    mesh = read_mesh(mesh_dir / "mesh.vtu")
+    report = read_json(mesh_dir / "mesh_report.json")
+    deck = build_deck(mesh, report["roles"], ctx.config, cfg)
+    write_mesh(ctx.output("mesh.vtu"), mesh)
+    text = ("# myomesh isometric experiment deck (docs/deck.md); run: myomesh solve deck.yaml "
+            "--out DIR\n" + yaml.safe_dump(deck, sort_keys=False, default_flow_style=None,
+                                           width=100))
+    check = ctx.output("deck.check.yaml")
+    write_text(check, text)
+    load_deck(check)                      # the solver's reader validates every key
+    check.replace(ctx.output("deck.yaml"))
+    muscles = {}
+    for name, entry in report["muscles"].items():
+        stress = max_isometric_stress(deck["materials"][name], HILL_KEY)
+        architecture = entry["architecture"]
+        muscles[name] = {**architecture, "max_isometric_stress_mpa": stress,
+                         "max_isometric_force_n": stress * architecture["pcsa_mm2"],
+                         "fibre_method": entry["fibre_method"],
+                         "ends": muscle_ends(cfg, name)}
+    write_json(ctx.output("muscles.json"), muscles)
+    return {"muscles": len(muscles), "hexes": mesh.n_hexes, "nodes": mesh.n_nodes,
+            "trusses": mesh.n_trusses}

@@ -1,0 +1,50 @@
+"""The isometric experiment's report: a summary table of every muscle, then one section per
+muscle with its architecture, its predicted maximal isometric force phi sigma0 PCSA, the force
+the model reached, and its force over the activation ramp."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import jinja2
+import numpy as np
+
+from myomesh.pipelines import render
+from myomesh.pipelines.context import read_json
+from myomesh.pipelines.experiments import ReportSection
+
+
+def read_table(path: Path) -> dict[str, np.ndarray]:
+    """``isometric.csv`` -> column name -> (k,) values."""
+    lines = path.read_text(encoding="utf-8").splitlines()
+    header = lines[0].split(",")
+    body = np.array([[float(v) for v in line.split(",")] for line in lines[1:]])
+    return {h: body[:, k] for k, h in enumerate(header)}
+
+
+def report(ctx) -> ReportSection:
+    """The sections from the model and solve stages' folders."""
+    muscles = read_json(ctx.inputs["model"] / "muscles.json")
+    solve = read_json(ctx.inputs["solve"] / "solve.json")
+    table = read_table(ctx.inputs["solve"] / "isometric.csv")
+    rows, pictures = [], {}
+    for name, info in muscles.items():
+        reached = solve["muscles"][name]
+        rows.append({"name": name, **info, **reached})
+        pictures[name] = render.embed(render.curve(
+            table["activation"], {"model": (table[f"{name}:force_n"], "-o")},
+            "activation", "force (N)", f"force_{name}", f"{name}: force over the activation "
+            f"ramp (phi sigma0 PCSA = {info['max_isometric_force_n']:.0f} N)"))
+    env = jinja2.Environment(loader=jinja2.FileSystemLoader(Path(__file__).parent),
+                             autoescape=jinja2.select_autoescape(["html", "j2"]),
+                             undefined=jinja2.StrictUndefined)
+    html = env.get_template("report.html.j2").render(rows=rows, solve=solve,
+                                                     pictures=pictures)
+    total = sum(r["force_n"] for r in rows)
+    return ReportSection(
+        title="Isometric contraction of every muscle", html=html,
+        data={"muscles": {r["name"]: r for r in rows}, "solve": solve},
+        summary={"headline": f"{len(rows)} muscles, maximal isometric forces "
+                             f"{min(r['force_n'] for r in rows):.0f}-"
+                             f"{max(r['force_n'] for r in rows):.0f} N (sum {total:.0f} N)",
+                 "muscles": len(rows)})
