@@ -20,9 +20,11 @@ class IsometricConfig:
     """``activation_ramp_s`` s from 0 to ``max_activation``, then held ``hold_s`` s, solved in
     ``steps`` increments; ``prestretch`` = fibre length at the imaged posture / optimal fibre
     length, for every muscle (1: the scan shows the fibres at their optimal length);
+    ``muscles``: the muscle labels to model (all the table's muscles when empty);
     ``end_fraction``: the share of a muscle's length its automatic ends take where it touches
     no bone or tendon label."""
 
+    muscles: tuple[str, ...] = ()
     max_activation: float = 1.0
     activation_ramp_s: float = 0.1
     hold_s: float = 0.05
@@ -36,7 +38,11 @@ class IsometricConfig:
 
 def configure(s: Section) -> IsometricConfig:
     """Parse the ``experiment`` section (its ``name`` already read). Raises ConfigError."""
+    muscles = s.list("muscles", [])
+    if not all(isinstance(m, str) and m for m in muscles):
+        raise s.error("muscles", f"expected a list of muscle label names, found {muscles!r}")
     out = IsometricConfig(
+        muscles=tuple(muscles),
         max_activation=s.number("max_activation", 1.0, positive=True, maximum=1.0),
         activation_ramp_s=s.number("activation_ramp_s", 0.1, positive=True),
         hold_s=s.number("hold_s", 0.05, nonnegative=True),
@@ -50,7 +56,8 @@ def configure(s: Section) -> IsometricConfig:
 
 def mesh_parameters(cfg: IsometricConfig) -> dict:
     """What the meshing depends on: the ends and tendons of the muscles."""
-    return {"end_fraction": cfg.end_fraction, "ends": cfg.ends, "tendons": cfg.tendons}
+    return {"muscles": list(cfg.muscles), "end_fraction": cfg.end_fraction, "ends": cfg.ends,
+            "tendons": cfg.tendons}
 
 
 def _mapping(s: Section, key: str) -> dict:
@@ -61,6 +68,7 @@ def _mapping(s: Section, key: str) -> dict:
 
 
 TEMPLATE = """\
+  muscles: []                  # muscle labels to model; [] = every muscle of the label table
   max_activation: 1.0          # activation at the end of the ramp
   activation_ramp_s: 0.1       # s, 0 -> max_activation
   hold_s: 0.05                 # s held at max_activation

@@ -1,5 +1,6 @@
 """The isometric experiment's meshing config (docs/mesh_config.md), built from the label
-table alone: every ``muscle`` label a Laplace-fibred solid, every ``bone`` label a bone, every
+table alone: every ``muscle`` label (or those ``experiment.muscles`` names) a Laplace-fibred
+solid, every ``bone`` label a bone, every
 ``tendon`` label a tendon label. A muscle's origin and insertion are its contacts with the
 bones and tendon labels (``auto``) where the table has any, else its two ends along its
 principal axis (``principal_end``, upper = origin); ``experiment.ends`` overrides them per
@@ -30,9 +31,14 @@ def mesh_config(ctx, labels, landmarks: dict) -> dict:
     """The meshing config of the module docstring."""
     cfg = ctx.experiment_config
     muscles = muscle_names(labels)
+    where = f"{ctx.config.source or 'config'}: experiment"
+    unknown = sorted(set(cfg.muscles) - set(muscles))
+    if unknown:
+        raise ConfigError(f"{', '.join(unknown)}: not a muscle of the label table (muscles: "
+                          f"{', '.join(muscles)})", where=f"{where}.muscles")
+    muscles = [m for m in muscles if m in cfg.muscles] if cfg.muscles else muscles
     bones = [e.name for e in labels.table.with_role("bone")]
     tendon_labels = [e.name for e in labels.table.with_role("tendon")]
-    where = f"{ctx.config.source or 'config'}: experiment"
     for key, given in (("ends", cfg.ends), ("tendons", cfg.tendons)):
         unknown = sorted(set(given) - set(muscles))
         if unknown:

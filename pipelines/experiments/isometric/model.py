@@ -1,5 +1,8 @@
-"""The isometric experiment's model stage: a solver deck (docs/deck.md) that holds every muscle
-at its imaged length and activates it.
+"""The isometric experiment's model stage: one solver deck (docs/deck.md) per muscle, which
+holds it at its imaged length and activates it: ``decks/<muscle>/deck.yaml`` + ``mesh.vtu``
+(the muscle, its tendons and the bones they reach). The muscles share no node (the mesh
+stage's ``interfaces: separate``) and the bones are held, so the muscles are independent and
+each is solved alone, which keeps every linear system small.
 
 - Each muscle label is one ``hill_muscle`` block (myomesh/pipelines/muscle_law.py: the tissue
   defaults with the stiffer ISOMETRIC_MATRIX, the mesh's fibre types, ``experiment.hill``
@@ -19,11 +22,13 @@ the muscles, before any deck is written. The deck is validated by the solver's o
 
 from __future__ import annotations
 
+import numpy as np
 import yaml
 
 from myomesh import tissue
 from myomesh.atomic import write_json, write_text
 from myomesh.errors import InputError
+from myomesh.mesh import submesh
 from myomesh.meshfile import read_mesh, write_mesh
 from myomesh.meshing.export.deck import mesh_fibre_types
 from myomesh.pipelines.context import read_json
@@ -86,31 +91,53 @@ def build_deck(mesh, roles: dict[str, str], study, cfg, mesh_file: str = "mesh.v
                        "dt": round(t_end / cfg.steps, 9), "output_every": 1}]}
 
 
+def muscle_part(mesh, roles: dict[str, str], muscle: str, cfg) -> tuple:
+    """(the part of ``mesh`` one muscle's deck holds, its roles): the muscle's hexes, its
+    tendons' trusses and the bones they reach, with the muscle's end node sets and the bones'
+    node sets."""
+    tendons = [t for t in muscle_ends(cfg, muscle).values() if t]
+    reached = np.unique(mesh.trusses[np.concatenate([mesh.truss_sets[t] for t in tendons])]) \
+        if tendons else np.zeros(0, np.int64)
+    bones = [b for b, r in roles.items() if r == "bone"
+             and np.isin(mesh.hexes[mesh.hex_sets[b]], reached).any()]
+    hexes = np.unique(np.concatenate([mesh.hex_sets[s] for s in [muscle, *bones]]))
+    trusses = np.unique(np.concatenate([mesh.truss_sets[t] for t in tendons])) if tendons \
+        else np.zeros(0, np.int64)
+    sets = {k: v for k, v in mesh.node_sets.items()
+            if k in bones or k in (f"{muscle}_origin", f"{muscle}_insertion")}
+    part = submesh(mesh, hexes, trusses, sets, [muscle, *bones], tendons)
+    return part, {muscle: "muscle", **{b: "bone" for b in bones}, **{t: "tendon" for t in tendons}}
+
+
 def model_stage(ctx) -> dict:
-    """Write ``deck.yaml`` + ``mesh.vtu`` and ``muscles.json`` (per muscle: its architecture
-    from the mesh stage, its maximal isometric stress and force)."""
+    """Write one deck per muscle and ``muscles.json`` (per muscle: its architecture from the
+    mesh stage, its maximal isometric stress and force, its deck)."""
     from myomesh.solver import load_deck
     cfg = ctx.experiment_config
     mesh_dir = ctx.inputs["mesh"]
     mesh = read_mesh(mesh_dir / "mesh.vtu")
     report = read_json(mesh_dir / "mesh_report.json")
-    deck = build_deck(mesh, report["roles"], ctx.config, cfg)
-    write_mesh(ctx.output("mesh.vtu"), mesh)
-    text = ("# myomesh isometric experiment deck (docs/deck.md); run: myomesh solve deck.yaml "
-            "--out DIR\n" + yaml.safe_dump(deck, sort_keys=False, default_flow_style=None,
-                                           width=100))
-    check = ctx.output("deck.check.yaml")
-    write_text(check, text)
-    load_deck(check)                      # the solver's reader validates every key
-    check.replace(ctx.output("deck.yaml"))
+    roles = report["roles"]
     muscles = {}
     for name, entry in report["muscles"].items():
+        part, part_roles = muscle_part(mesh, roles, name, cfg)
+        deck = build_deck(part, part_roles, ctx.config, cfg, mesh_file=f"decks/{name}/mesh.vtu")
+        deck["mesh"] = "mesh.vtu"
+        write_mesh(ctx.output(f"decks/{name}/mesh.vtu"), part)
+        text = (f"# myomesh isometric experiment, muscle {name} (docs/deck.md); run: myomesh "
+                f"solve deck.yaml --out DIR\n" + yaml.safe_dump(
+                    deck, sort_keys=False, default_flow_style=None, width=100))
+        check = ctx.output(f"decks/{name}/deck.check.yaml")
+        write_text(check, text)
+        load_deck(check)                  # the solver's reader validates every key
+        check.replace(ctx.output(f"decks/{name}/deck.yaml"))
         stress = max_isometric_stress(deck["materials"][name], HILL_KEY)
         architecture = entry["architecture"]
         muscles[name] = {**architecture, "max_isometric_stress_mpa": stress,
                          "max_isometric_force_n": stress * architecture["pcsa_mm2"],
                          "fibre_method": entry["fibre_method"],
-                         "ends": muscle_ends(cfg, name)}
+                         "ends": muscle_ends(cfg, name), "deck": f"decks/{name}/deck.yaml",
+                         "hexes": part.n_hexes}
     write_json(ctx.output("muscles.json"), muscles)
     return {"muscles": len(muscles), "hexes": mesh.n_hexes, "nodes": mesh.n_nodes,
             "trusses": mesh.n_trusses}

@@ -14,12 +14,16 @@ from myomesh.pipelines.context import read_json
 from myomesh.pipelines.experiments import ReportSection
 
 
-def read_table(path: Path) -> dict[str, np.ndarray]:
-    """``isometric.csv`` -> column name -> (k,) values."""
+def read_table(path: Path) -> dict[str, dict[str, np.ndarray]]:
+    """``isometric.csv`` -> muscle -> column name -> (k,) values."""
     lines = path.read_text(encoding="utf-8").splitlines()
-    header = lines[0].split(",")
-    body = np.array([[float(v) for v in line.split(",")] for line in lines[1:]])
-    return {h: body[:, k] for k, h in enumerate(header)}
+    header = lines[0].split(",")[1:]
+    rows: dict[str, list] = {}
+    for line in lines[1:]:
+        name, *values = line.split(",")
+        rows.setdefault(name, []).append([float(v) for v in values])
+    return {name: {h: np.array(r)[:, k] for k, h in enumerate(header)}
+            for name, r in rows.items()}
 
 
 def report(ctx) -> ReportSection:
@@ -32,7 +36,7 @@ def report(ctx) -> ReportSection:
         reached = solve["muscles"][name]
         rows.append({"name": name, **info, **reached})
         pictures[name] = render.embed(render.curve(
-            table["activation"], {"model": (table[f"{name}:force_n"], "-o")},
+            table[name]["activation"], {"model": (table[name]["force_n"], "-o")},
             "activation", "force (N)", f"force_{name}", f"{name}: force over the activation "
             f"ramp (phi sigma0 PCSA = {info['max_isometric_force_n']:.0f} N)"))
     env = jinja2.Environment(loader=jinja2.FileSystemLoader(Path(__file__).parent),

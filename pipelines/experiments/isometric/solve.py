@@ -1,11 +1,11 @@
-"""The isometric experiment's solve stage: the deck solved over the activation ramp, and each
-muscle's force read off it.
+"""The isometric experiment's solve stage: each muscle's deck solved over the activation ramp
+(``solver/<muscle>/``), and its force read off it.
 
 A muscle's force is the magnitude of the force its insertion exerts on what holds it: the
 reaction of the fixed ``<muscle>_insertion`` node set, or, where a tendon holds the insertion,
 the resultant of the tendon trusses' axial forces along their current directions (frames of
-every increment). Both are in N; ``isometric.csv`` lists them per increment with the
-activation.
+every increment). Both are in N; ``isometric.csv`` lists them per muscle and increment with
+the time and the activation.
 """
 
 from __future__ import annotations
@@ -35,29 +35,29 @@ def solve_stage(ctx) -> dict:
     ramp and hold, and its ratio to the maximal isometric force of the model stage)."""
     from myomesh.solver import load_deck, read_frames, solve
     model_dir = ctx.inputs["model"]
-    model = load_deck(model_dir / "deck.yaml")
     muscles = read_json(model_dir / "muscles.json")
-    solver_dir = ctx.output("solver")
-    solver_dir.mkdir(exist_ok=True)
-    result = solve(model, solver_dir, progress=True)
-    frames = {f.time: f.displacement for f in read_frames(solver_dir)}
-    forces = {}
+    lines, summary = ["muscle,time_s,activation,force_n"], {"muscles": {}}
+    counts = {"increments": 0, "iterations_total": 0, "cutbacks": 0}
     for name, info in muscles.items():
+        ctx.console.print(f"[dim]    {name}[/]")
+        model = load_deck(model_dir / info["deck"])
+        solver_dir = ctx.output(f"solver/{name}")
+        solver_dir.mkdir(parents=True, exist_ok=True)
+        result = solve(model, solver_dir, progress=True)
         tendon = info["ends"]["insertion"]
-        forces[name] = (tendon_force(result, model.mesh, tendon, frames) if tendon else
-                        np.linalg.norm(result.force(f"{name}_insertion"), axis=1))
-    activation = model.curves["activation"](np.asarray(result.times))
-    header = ["time_s", "activation"] + [f"{name}:force_n" for name in forces]
-    rows = [[t, a] + [f[i] for f in forces.values()]
-            for i, (t, a) in enumerate(zip(result.times, activation))]
-    write_text(ctx.output("isometric.csv"), ",".join(header) + "\n" + "".join(
-        ",".join(f"{v:.6g}" for v in row) + "\n" for row in rows))
-    summary = {"increments": int(len(result.times)),
-               "iterations_total": int(result.iterations.sum()),
-               "cutbacks": int(sum(not a["converged"] for a in result.attempts)),
-               "muscles": {name: {"force_n": float(f[-1]),
-                                  "force_over_max": float(f[-1] / muscles[name]
-                                                          ["max_isometric_force_n"])}
-                           for name, f in forces.items()}}
+        force = (tendon_force(result, model.mesh, tendon,
+                              {f.time: f.displacement for f in read_frames(solver_dir)})
+                 if tendon else np.linalg.norm(result.force(f"{name}_insertion"), axis=1))
+        activation = model.curves["activation"](np.asarray(result.times))
+        lines += [f"{name},{t:.6g},{a:.6g},{f:.6g}"
+                  for t, a, f in zip(result.times, activation, force)]
+        counts["increments"] += int(len(result.times))
+        counts["iterations_total"] += int(result.iterations.sum())
+        counts["cutbacks"] += int(sum(not a["converged"] for a in result.attempts))
+        summary["muscles"][name] = {"force_n": float(force[-1]),
+                                    "force_over_max": float(force[-1]
+                                                            / info["max_isometric_force_n"])}
+    write_text(ctx.output("isometric.csv"), "\n".join(lines) + "\n")
+    summary = {**counts, **summary}
     write_json(ctx.output("solve.json"), summary)
     return {k: v for k, v in summary.items() if k != "muscles"}

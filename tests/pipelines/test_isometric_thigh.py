@@ -1,0 +1,68 @@
+"""Your own labels, end to end: the real MR segmentation of 20 thigh muscles (no image, no
+bones; tests/data/real/README.md) through ``myomesh run --labels`` and the isometric
+experiment, the default for anything that is not the phantom.
+
+Checked per muscle:
+
+- it is meshed, held at both ends (automatic ends along its principal axis: it touches no
+  bone) and solved, and the report has its section;
+- its fibres run end to end (Laplace between the ends), so the fibre length is the muscle's
+  length: 20-50 cm for these muscles (the source's 25-47 cm; the automatic ends take 5 % of
+  the length at each end);
+- its force at full activation against the maximal isometric force phi sigma0 PCSA that its
+  architecture predicts: at most 5 % above it (no section can carry more than its fibres'
+  phi sigma0 times their cross-section; the 5 % is the matrix and the passive fibres), and at
+  least half of it: the fibres run end to end of a tapered muscle, so the thin end sections
+  carry the force of the thick belly with fewer fibres (measured 0.61-0.90 at 10 mm).
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+import pytest
+
+from myomesh.pipelines.cli import main
+
+LABELS = Path(__file__).resolve().parents[1] / "data" / "real" / "thigh_muscles_labels.nii.gz"
+
+
+@pytest.fixture(scope="module")
+def thigh_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("thigh") / "out"
+    config = out.parent / "thigh.yaml"
+    config.write_text("mesh: {element_size_mm: 10.0}\nreport: {render_3d: false}\n")
+    assert main(["run", "--labels", str(LABELS), "--out", str(out), "--config",
+                 str(config)]) == 0
+    return out
+
+
+def test_all_twenty_muscles_are_solved_and_reported(thigh_run):
+    report = json.loads((thigh_run / "stages" / "report" / "report.json").read_text())
+    experiment = report["experiment"]
+    assert experiment["name"] == "isometric"
+    muscles = experiment["muscles"]
+    assert len(muscles) == 20
+    html = (thigh_run / "stages" / "report" / "report.html").read_text()
+    assert len(re.findall(r'<section id="muscle-', html)) == 20
+    for name, m in muscles.items():
+        assert f'<section id="muscle-{name}">' in html
+        assert m["ends"] == {"origin": None, "insertion": None}          # both ends fixed
+        assert 200.0 <= m["fibre_length_mm"]["mean"] <= 500.0, name
+        assert m["force_n"] > 0.0
+        assert 0.5 <= m["force_over_max"] <= 1.05, (name, m["force_over_max"])
+        assert m["max_isometric_force_n"] == pytest.approx(
+            m["max_isometric_stress_mpa"] * m["pcsa_mm2"], rel=1e-12)
+
+
+def test_volumes_and_the_label_table(thigh_run):
+    """The label table's names reach the mesh; each muscle's mesh volume is within the voxel
+    hex tolerance of its labelled volume (docs/meshing.md: up to 25 % for these thin muscles
+    at 10 mm, where neighbouring labels share cells)."""
+    seg = json.loads((thigh_run / "stages" / "segment" / "segmentation.json").read_text())
+    assert seg["use"] == "labels" and len(seg["segmented_ml"]) == 20
+    model = json.loads((thigh_run / "stages" / "model" / "muscles.json").read_text())
+    for name, m in model.items():
+        assert m["volume_ml"] == pytest.approx(seg["segmented_ml"][name], rel=0.25), name
