@@ -11,7 +11,7 @@ changed mesh parameter reruns the mesh stage and its downstream, and nothing ups
 
 The core config knows no muscle, bone or joint by name: ``model`` holds the tissue properties
 every experiment shares (defaults in myomesh/tissue.py, cited there), and the ``experiment``
-section names the experiment plugin (myomesh/pipelines/experiments) and holds its own keys,
+section names the experiment plugin (myomesh/pipelines/experiment.py) and holds its own keys,
 which the plugin validates.
 """
 
@@ -26,7 +26,7 @@ from myomesh import tissue
 from myomesh.configio import Section
 from myomesh.errors import ConfigError
 from myomesh.pipelines.context import PHANTOM
-from myomesh.pipelines.experiments import DEFAULT, PHANTOM_DEFAULT, load_experiment
+from myomesh.pipelines.experiment import DEFAULT, PHANTOM_DEFAULT, load_experiment
 
 STAGES = ("ingest", "segment", "mesh", "qa", "model", "solve", "report")
 
@@ -47,6 +47,7 @@ class InputConfig:
     the segmenter's output."""
 
     series: str | None = None
+    echo: int | str | None = None
     landmarks: str | None = None
     labels: str | None = None
     label_table: str | None = None
@@ -106,7 +107,7 @@ class ExperimentChoice:
     module: str
 
     def plugin(self):
-        """The :class:`myomesh.pipelines.experiments.Experiment` object."""
+        """The :class:`myomesh.pipelines.experiment.Experiment` object."""
         return load_experiment(self.name)[0]
 
 
@@ -183,6 +184,10 @@ def _input(s: Section) -> InputConfig:
         raise s.error("series", f"expected a SeriesInstanceUID or description, found {series!r}")
     landmarks, labels, table = (_path(s, key) for key in ("landmarks", "labels",
                                                           "label_table"))
+    echo = s.raw("echo", None)
+    if echo is not None and (isinstance(echo, bool) or not isinstance(echo, (int, str))):
+        raise s.error("echo", f"expected an echo index (1, 2, ...) or an echo time such as "
+                              f"'12.6ms', found {echo!r}")
     p = s.section("phantom", {})
     phantom = PhantomConfig(
         elbow_angle_deg=p.number("elbow_angle_deg", 0.0, minimum=0.0, maximum=150.0),
@@ -190,8 +195,8 @@ def _input(s: Section) -> InputConfig:
         seed=p.number("seed", 0, integer=True, nonnegative=True))
     p.done()
     s.done()
-    return InputConfig(series=series, landmarks=landmarks, labels=labels, label_table=table,
-                       phantom=phantom)
+    return InputConfig(series=series, echo=echo, landmarks=landmarks, labels=labels,
+                       label_table=table, phantom=phantom)
 
 
 def _path(s: Section, key: str) -> str | None:
@@ -256,14 +261,15 @@ def stage_parameters(cfg: StudyConfig, stage: str) -> dict:
     """The JSON-able parameters ``stage`` depends on (hashed into its cache key)."""
     experiment = {"name": cfg.experiment.name, "config": asdict(cfg.experiment.config)}
     table = {
-        "ingest": {"series": cfg.input.series, "landmarks": cfg.input.landmarks,
+        "ingest": {"series": cfg.input.series, "echo": cfg.input.echo,
+                   "landmarks": cfg.input.landmarks,
                    "labels": cfg.input.labels, "phantom": asdict(cfg.input.phantom)},
         "segment": {**asdict(cfg.segment), "labels": cfg.input.labels,
                     "label_table": cfg.input.label_table},
         "mesh": {**asdict(cfg.mesh), "tendon_modulus_mpa": cfg.model.tendon.youngs_modulus_mpa,
                  "experiment": cfg.experiment.name,
                  **cfg.experiment.plugin().mesh_parameters(cfg.experiment.config)},
-        "qa": {},
+        "qa": {"render_3d": cfg.report.render_3d},
         "model": {"model": asdict(cfg.model), "experiment": experiment},
         "solve": {"experiment": experiment},
         "report": {**asdict(cfg.report), "model": asdict(cfg.model), "experiment": experiment},
@@ -286,6 +292,7 @@ _TEMPLATE = """\
 
 input:
   series: null            # DICOM: SeriesInstanceUID or SeriesDescription when the folder has several
+  echo: null              # DICOM: the echo of a multi-echo series: index (1, 2, ...) or time ('12.6ms')
   landmarks: null         # landmarks file ({{name: [x, y, z]}} LPS mm, 3D Slicer .mrk.json or .fcsv);
                           # default: landmarks.json / .mrk.json / .fcsv in or beside the input
   labels: null            # your own label map (NIfTI, NRRD, Slicer .seg.nrrd) to mesh instead of

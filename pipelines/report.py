@@ -3,7 +3,7 @@
 Core sections: warnings, input summary, segmentation (Dice, volumes, slice overlays), mesh
 (counts, quality histograms with acceptable ranges and pass/fail, volumes segmentation vs
 mesh, 3-D renders), then the experiment's own sections (its ``report`` hook,
-:class:`myomesh.pipelines.experiments.ReportSection`), then the stage keys and timings.
+:class:`myomesh.pipelines.experiment.ReportSection`), then the stage keys and timings.
 
 ``report.json`` holds every number shown (no pictures); ``report.html`` needs no other file.
 """

@@ -4,14 +4,14 @@ Each stage is a function ``stage(ctx) -> summary`` that reads only the folders o
 ``needs`` (``ctx.inputs[name]``) and writes only into ``ctx.work`` (a temporary folder that
 replaces ``OUT/stages/<name>`` when the stage succeeds). Its summary (a small JSON mapping)
 goes into its record and the manifest. The image and mesh stages are defined here and know no
-muscle or bone by name; the experiment chosen by the config (myomesh/pipelines/experiments)
+muscle or bone by name; the experiment chosen by the config (myomesh/pipelines/experiment.py)
 gives the meshing config, and its hooks are the model and solve stages and the experiment's
 part of the report stage (:mod:`myomesh.pipelines.report`).
 
 Stage files (all inside ``OUT/stages/<stage>/``):
 
 - ingest: ``volume.nii.gz``, ``landmarks.json`` ({name: [x, y, z]} LPS mm), ``ingest.json``
-  (for the phantom with its parameters under ``phantom``, among them the imaged elbow angle);
+  (for the phantom with its parameters under ``phantom``);
   for the phantom also ``truth.nii.gz`` (ground truth). Label maps carry their table in the
   ``<stem>.labels.yaml`` sidecar of imaging.io.write_labelmap.
 - segment: ``segmented.nii.gz`` (the segmenter's output), ``labels.nii.gz`` (the map the mesh
@@ -95,7 +95,7 @@ def _stage(name: str) -> Callable[[StageContext], dict]:
 
 
 _CORE = ("myomesh", "myomesh.pipelines.config", "myomesh.pipelines.context",
-         "myomesh.pipelines.experiments", "myomesh.pipelines.stages")
+         "myomesh.pipelines.experiment", "myomesh.pipelines.stages")
 SPECS: tuple[StageSpec, ...] = (
     StageSpec("ingest", _stage("ingest"), (), _CORE + ("myomesh.imaging",)),
     StageSpec("segment", _stage("segment"), ("ingest",), _CORE + ("myomesh.imaging",)),
@@ -120,6 +120,9 @@ def source_digest(source: str | None, cfg: StudyConfig) -> str:
     parts = [PHANTOM if source == PHANTOM else "no image" if source is None
              else digest_tree(source)]
     parts += [digest_tree(p) for p in (cfg.input.labels, cfg.input.label_table) if p]
+    if source != PHANTOM:
+        found, _ = find_landmarks(Path(source or cfg.input.labels), cfg.input.landmarks)
+        parts.append(digest_tree(found) if found is not None and found.is_file() else None)
     return digest_json(parts)
 
 
@@ -287,7 +290,7 @@ def ingest_stage(ctx: StageContext) -> dict:
         write_labelmap(ph.labels, ctx.output("truth.nii.gz"))
         found, searched = None, ["the phantom's own landmarks"]
     else:
-        volume = read_volume(ctx.source, series=cfg.series)
+        volume = read_volume(ctx.source, series=cfg.series, echo=cfg.echo)
         found, searched = find_landmarks(Path(ctx.source), cfg.landmarks)
     if ctx.source != PHANTOM:
         landmarks = ({k: v.tolist() for k, v in read_landmarks(found).items()} if found

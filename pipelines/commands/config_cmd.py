@@ -7,7 +7,7 @@ from pathlib import Path
 from myomesh.atomic import write_text
 from myomesh.errors import InputError
 from myomesh.pipelines.config import load_config, template
-from myomesh.pipelines.experiments import PHANTOM_DEFAULT
+from myomesh.pipelines.experiment import PHANTOM_DEFAULT
 
 NAME = "config"
 HELP = "study config helpers: 'init PATH' writes a commented template"

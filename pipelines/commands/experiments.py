@@ -4,7 +4,7 @@
 from __future__ import annotations
 
 from myomesh.errors import MyomeshError
-from myomesh.pipelines.experiments import DEFAULT, PHANTOM_DEFAULT, available, load_experiment
+from myomesh.pipelines.experiment import DEFAULT, PHANTOM_DEFAULT, available, load_experiment
 
 NAME = "experiments"
 HELP = "list the installed experiments (the model, solve and report stages of 'run')"

@@ -30,7 +30,8 @@ with ``dP_f/dlam_p`` the consistent Hill tangent of eqs. (12)-(13).
 so along the fibres the solid carries the 1-D law of ``hill_truss`` (a uniaxial test with free
 lateral faces reproduces it exactly), scaled by ``r = fibre_fraction`` (default 1), the volume
 fraction of the element that fascicles fill (a thick section of a fusiform muscle holds the same
-fascicles as its thinnest one, pipelines/architecture.py, and the rest of it is matrix), plus
+fascicles as its thinnest one, pipelines/experiments/elbow/architecture.py, and the rest of it
+is matrix), plus
 ``P_t``, a passive fibre stress in tension only (:func:`passive_tension`: Thelen's 2003
 passive force-length curve, OpenSim's ``Thelen2003Muscle``, scaled by ``passive_stress``,
 default 0): titin and the connective tissue resist a stretched fibre, not a shortened one. It

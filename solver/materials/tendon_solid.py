@@ -2,8 +2,8 @@
 
 The solid counterpart of the ``tendon_linear`` truss (:mod:`solver.materials.tendon`), for the
 tendinous parts of an imaged muscle label (the musculotendinous ends of the arm model's biceps,
-pipelines/architecture.py). With the fibre stretch ``lam_f = sqrt(a0.C.a0)`` from the reference
-(imaged) posture, the nominal stress along the fibres is the truss law::
+pipelines/experiments/elbow/architecture.py). With the fibre stretch ``lam_f = sqrt(a0.C.a0)``
+from the reference (imaged) posture, the nominal stress along the fibres is the truss law::
 
     P = E (lam_f - 1),   dP/dlam_f = E
 

@@ -24,6 +24,7 @@ mesh:
   element_size_mm: 8.0
 experiment:
   name: elbow
+  imaged_angle_deg: 0.0
   protocol:
     angular_speed_deg_s: 15.0
     steps_flex: 5

@@ -72,7 +72,7 @@ def test_flexion_axis_points_so_that_the_hand_moves_towards_the_biceps():
 
 def test_missing_landmarks_and_sets_are_clear_errors():
     mesh = toy_arm()
-    with pytest.raises(InputError, match="elbow_axis_lateral.*model.joint.axis"):
+    with pytest.raises(InputError, match="elbow_axis_lateral.*experiment.joint.axis"):
         arm.elbow_frame({"elbow_axis_medial": [1, 0, 0], "hand": [0, 0, -1]}, JointConfig(),
                         mesh, 0.0, "toy")
     with pytest.raises(InputError, match="landmarks lack 'hand'"):

@@ -12,7 +12,7 @@ gives and why.
 
 from __future__ import annotations
 
-from myomesh.pipelines.experiments import Experiment, ReportSection
+from myomesh.pipelines.experiment import Experiment, ReportSection
 from myomesh.pipelines.experiments.elbow import config, meshing
 
 

@@ -24,7 +24,7 @@ the sections from the image:
 2. Fleshy (contractile) part: the run of consecutive sections of length ``L_f`` (the fibre
    length at the imaged posture) whose smallest section is largest (ties: the largest
    volume). The rest of the label holds the musculotendinous junctions and tendons. The arm
-   model (pipelines/arm.py) leaves those hexes out and attaches its tendon trusses to the
+   model (arm.py) leaves those hexes out and attaches its tendon trusses to the
    fleshy part's end faces, as the paper connects a 3-D muscle to bone ("using 1D linear
    elastic elements representing the tendons", section 3.2). Tendinous *solids* there
    (session 3) do not bulge with the shortening fleshy sections they join, and the matrix

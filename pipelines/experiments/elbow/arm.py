@@ -101,14 +101,14 @@ def elbow_frame(landmarks: dict, joint, mesh: Mesh, imaged_angle_deg: float,
         missing = [k for k in ("elbow_axis_medial", "elbow_axis_lateral") if k not in landmarks]
         if missing:
             raise InputError(f"no elbow axis: landmarks lack {', '.join(missing)}; give "
-                             f"model.joint.axis in the config", where=where)
+                             f"experiment.joint.axis in the config", where=where)
         ends = np.array([landmarks["elbow_axis_medial"], landmarks["elbow_axis_lateral"]])
     if joint.hand is not None:
         hand = np.asarray(joint.hand, dtype=float)
     elif "hand" in landmarks:
         hand = np.asarray(landmarks["hand"], dtype=float)
     else:
-        raise InputError("no hand point: landmarks lack 'hand'; give model.joint.hand",
+        raise InputError("no hand point: landmarks lack 'hand'; give experiment.joint.hand",
                          where=where)
     p = ends.mean(axis=0)                                                     # (3,)
     n = (ends[1] - ends[0]) / np.linalg.norm(ends[1] - ends[0])               # (3,)

@@ -15,7 +15,7 @@ import numpy as np
 
 from myomesh.pipelines import render
 from myomesh.pipelines.context import read_json
-from myomesh.pipelines.experiments import ReportSection
+from myomesh.pipelines.experiment import ReportSection
 from myomesh.pipelines.experiments.elbow.reference import (comparison_figure, curve_errors,
                                                            load_reference, read_csv_columns)
 

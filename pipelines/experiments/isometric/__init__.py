@@ -10,7 +10,7 @@ table), ``model`` (the model stage: the deck), ``solve`` (the solve stage: force
 
 from __future__ import annotations
 
-from myomesh.pipelines.experiments import Experiment, ReportSection
+from myomesh.pipelines.experiment import Experiment, ReportSection
 from myomesh.pipelines.experiments.isometric import config, meshing
 
 

@@ -46,7 +46,7 @@ def mesh_config(ctx, labels, landmarks: dict) -> dict:
                               f"(muscles: {', '.join(muscles)})", where=f"{where}.{key}")
     automatic = bones or tendon_labels
     config: dict = {"bones": bones, "tendon_labels": tendon_labels,
-                    "keep_largest_component": True,
+                    "keep_largest_component": True, "interfaces": "separate",
                     "fibre_types": list(FIBRE_TYPES), "muscles": {},
                     "surfaces": {"enabled": True, "format": "stl"}, "exports": ["vtu"],
                     "picture": False}

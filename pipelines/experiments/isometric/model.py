@@ -121,7 +121,8 @@ def model_stage(ctx) -> dict:
     muscles = {}
     for name, entry in report["muscles"].items():
         part, part_roles = muscle_part(mesh, roles, name, cfg)
-        deck = build_deck(part, part_roles, ctx.config, cfg, mesh_file=f"decks/{name}/mesh.vtu")
+        deck = build_deck(part, part_roles, ctx.config, cfg,
+                          mesh_file=str(mesh_dir / "mesh_report.json"))
         deck["mesh"] = "mesh.vtu"
         write_mesh(ctx.output(f"decks/{name}/mesh.vtu"), part)
         text = (f"# myomesh isometric experiment, muscle {name} (docs/deck.md); run: myomesh "

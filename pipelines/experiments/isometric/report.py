@@ -11,7 +11,7 @@ import numpy as np
 
 from myomesh.pipelines import render
 from myomesh.pipelines.context import read_json
-from myomesh.pipelines.experiments import ReportSection
+from myomesh.pipelines.experiment import ReportSection
 
 
 def read_table(path: Path) -> dict[str, dict[str, np.ndarray]]:

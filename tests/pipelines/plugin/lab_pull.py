@@ -15,7 +15,7 @@ from myomesh.atomic import write_json, write_text
 from myomesh.mesh import submesh
 from myomesh.meshfile import read_mesh, write_mesh
 from myomesh.pipelines.context import read_json
-from myomesh.pipelines.experiments import Experiment, ReportSection
+from myomesh.pipelines.experiment import Experiment, ReportSection
 from myomesh.solver import load_deck, solve
 
 
