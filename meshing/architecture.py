@@ -12,7 +12,9 @@ the element's fibre a0, and the fibre's length from the origin to the centroid c
     T_o(e) = T_o(p) + (u_e - u_p) / ((g_e + g_p) / 2)                               [mm]
 
 starting at T_o = u_e / g_e in an element with no neighbour below (the rise from the origin's
-u = 0; g is floored at a tenth of its median, as inside an end region u is flat). T_i, up to the insertion (u = 1), is the same with u reversed, and L_e = T_o + T_i.
+u = 0; g is floored at a tenth of its median, as inside an end region u is flat, and a start
+takes at least the median g: an element below which no neighbour lies though its u is well
+above 0 is a discrete local minimum of the centroid values, not an end). T_i, up to the insertion (u = 1), is the same with u reversed, and L_e = T_o + T_i.
 The length follows the potential, not the element chain: a potential linear along straight
 fibres gives every fibre length exactly, whichever neighbours the chain steps through, and the
 chain never leaves the muscle, so coarse voxel surfaces do not cut fibres short. Without a
@@ -128,8 +130,10 @@ def fibre_lengths(mesh: Mesh, hex_ids: np.ndarray, fibres: np.ndarray,
         rate[known] = np.maximum(g, floor)          # flat inside an end region
         u[known] = nodal[known].mean(axis=1)
         start_o, start_i = start_o.copy(), start_i.copy()
-        start_o[known] = u[known] / rate[known]
-        start_i[known] = (1.0 - u[known]) / rate[known]
+        # a start below the median rate is a discrete local extremum of u, not an end
+        start_rate = np.maximum(rate[known], float(np.median(rate[known])))
+        start_o[known] = u[known] / start_rate
+        start_i[known] = (1.0 - u[known]) / start_rate
     adjacency = _neighbours(hexes)
     return (_length_from_end(u, rate, start_o, adjacency, centroids, fibres)
             + _length_from_end(-u, rate, start_i, adjacency, centroids, -fibres))
