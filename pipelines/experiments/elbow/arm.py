@@ -51,12 +51,13 @@ from dataclasses import asdict, dataclass, replace
 import numpy as np
 
 from myomesh import tissue
-from myomesh.atomic import write_json, write_text
+from myomesh.atomic import write_json
 from myomesh.errors import ConfigError, InputError
 from myomesh.mesh import Mesh, submesh
 from myomesh.meshing.export.deck import mesh_fibre_types
 from myomesh.meshing.tendons import add_trusses, tendon_trusses
 from myomesh.pipelines.context import read_json
+from myomesh.pipelines.decks import write_deck
 from myomesh.pipelines.muscle_law import hill_parameters, max_isometric_stress
 from myomesh.pipelines.experiments.elbow.architecture import (Architecture, fusiform_architecture,
                                                               principal_axis)
@@ -420,8 +421,6 @@ def imaged_angle(elbow, ingest: dict, where: str) -> float:
 def model_stage(ctx) -> dict:
     """Build the arm deck from the mesh stage's mesh (its element size and tendons as the mesh
     stage recorded them) and the input's landmarks."""
-    import yaml
-
     from myomesh.meshfile import read_mesh, write_mesh
     elbow = ctx.experiment_config
     mesh_file = ctx.inputs["mesh"] / "mesh.vtu"
@@ -460,9 +459,8 @@ def model_stage(ctx) -> dict:
     deck = build_deck(arm, frame, ctx.config.model.bone, elbow, element_size, fibre_types,
                       architecture, anchor)
     write_mesh(ctx.output("mesh.vtu"), arm)
-    write_text(ctx.output("deck.yaml"),
-               "# myomesh arm experiment deck (docs/deck.md); run: myomesh solve deck.yaml --out DIR\n"
-               + yaml.safe_dump(deck, sort_keys=False, default_flow_style=None, width=100))
+    write_deck(ctx.output("deck.yaml"), deck,
+               "myomesh arm experiment deck (docs/deck.md); run: myomesh solve deck.yaml --out DIR")
     distal = distal_truss_set(arm, trusses, arm.node_sets["forearm"])
     info = {"frame": asdict(frame), "distal_truss_set": distal,
             "muscle_kind": elbow.muscle.kind,

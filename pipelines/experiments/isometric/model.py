@@ -16,22 +16,22 @@ each is solved alone, which keeps every linear system small.
   held for ``hold_s``; one step of ``steps`` increments, a frame written at every increment.
 
 A muscle the mesh stage gave no origin or insertion cannot be held: that is one error naming
-the muscles, before any deck is written. The deck is validated by the solver's own reader
-(``load_deck``) before it is written.
+the muscles, before any deck is written. Each deck is validated by the solver's own reader
+before it is written (myomesh/pipelines/decks.py).
 """
 
 from __future__ import annotations
 
 import numpy as np
-import yaml
 
 from myomesh import tissue
-from myomesh.atomic import write_json, write_text
+from myomesh.atomic import write_json
 from myomesh.errors import InputError
 from myomesh.mesh import submesh
 from myomesh.meshfile import read_mesh, write_mesh
 from myomesh.meshing.export.deck import mesh_fibre_types
 from myomesh.pipelines.context import read_json
+from myomesh.pipelines.decks import write_deck
 from myomesh.pipelines.muscle_law import hill_parameters, max_isometric_stress
 
 HILL_KEY = "experiment.hill"
@@ -112,7 +112,6 @@ def muscle_part(mesh, roles: dict[str, str], muscle: str, cfg) -> tuple:
 def model_stage(ctx) -> dict:
     """Write one deck per muscle and ``muscles.json`` (per muscle: its architecture from the
     mesh stage, its maximal isometric stress and force, its deck)."""
-    from myomesh.solver import load_deck
     cfg = ctx.experiment_config
     mesh_dir = ctx.inputs["mesh"]
     mesh = read_mesh(mesh_dir / "mesh.vtu")
@@ -125,13 +124,9 @@ def model_stage(ctx) -> dict:
                           mesh_file=str(mesh_dir / "mesh_report.json"))
         deck["mesh"] = "mesh.vtu"
         write_mesh(ctx.output(f"decks/{name}/mesh.vtu"), part)
-        text = (f"# myomesh isometric experiment, muscle {name} (docs/deck.md); run: myomesh "
-                f"solve deck.yaml --out DIR\n" + yaml.safe_dump(
-                    deck, sort_keys=False, default_flow_style=None, width=100))
-        check = ctx.output(f"decks/{name}/deck.check.yaml")
-        write_text(check, text)
-        load_deck(check)                  # the solver's reader validates every key
-        check.replace(ctx.output(f"decks/{name}/deck.yaml"))
+        write_deck(ctx.output(f"decks/{name}/deck.yaml"), deck,
+                   f"myomesh isometric experiment, muscle {name} (docs/deck.md); run: myomesh "
+                   f"solve deck.yaml --out DIR")
         stress = max_isometric_stress(deck["materials"][name], HILL_KEY)
         architecture = entry["architecture"]
         muscles[name] = {**architecture, "max_isometric_stress_mpa": stress,
