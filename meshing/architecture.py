@@ -14,7 +14,8 @@ the element's fibre a0, and the fibre's length from the origin to the centroid c
 starting at T_o = u_e / g_e in an element with no neighbour below (the rise from the origin's
 u = 0; g is floored at a tenth of its median, as inside an end region u is flat, and a start
 takes at least the median g: an element below which no neighbour lies though its u is well
-above 0 is a discrete local minimum of the centroid values, not an end). T_i, up to the insertion (u = 1), is the same with u reversed, and L_e = T_o + T_i.
+above 0 is a discrete local minimum of the centroid values, not an end). T_i, up to the
+insertion (u = 1), is the same with u reversed, and L_e = T_o + T_i.
 The length follows the potential, not the element chain: a potential linear along straight
 fibres gives every fibre length exactly, whichever neighbours the chain steps through, and the
 chain never leaves the muscle, so coarse voxel surfaces do not cut fibres short. Without a

@@ -7,7 +7,8 @@ The public API (decks: docs/deck.md; elements and materials: docs/solver.md)::
     result = solve(model, "out/")         # Result: times, reactions, truss forces per increment
     frames = read_frames("out/")          # [Frame]: displacement and element fields per frame
 
-- :func:`load_deck` (:mod:`solver.deck`): a deck file to a :class:`Model`.
+- :func:`load_deck`, :func:`write_deck` (:mod:`solver.deck`): a deck file to a
+  :class:`Model`; a deck mapping to a file that loads.
 - :class:`Model`, :class:`SolverOptions`: build a model in Python (:mod:`solver.model`).
 - :func:`solve`, :class:`Result` (:mod:`solver.solve`): march the steps, write the results.
 - :func:`read_frames`, :class:`Frame` (:mod:`solver.results`): the written frames read back.
@@ -22,6 +23,7 @@ from myomesh.lazy import lazy_package
 
 __all__ = lazy_package(__name__, {
     "load_deck": "myomesh.solver.deck",
+    "write_deck": "myomesh.solver.deck",
     "Model": "myomesh.solver.model",
     "SolverOptions": "myomesh.solver.definitions",
     "solve": "myomesh.solver.solve",

@@ -37,6 +37,27 @@ def load_deck(path: str | os.PathLike) -> Model:
     return model_from_section(Section.load(path), path.parent)
 
 
+def write_deck(path: str | os.PathLike, deck: dict, header: str) -> Path:
+    """Write ``deck`` (a mapping of this format) to ``path`` as YAML with ``header`` as a
+    comment line, validated first by :func:`load_deck` (every key, the mesh file it names,
+    which must already be beside it, and a body that nothing holds): it takes its final name
+    only when it loads, so a deck myomesh writes is one that solves the model it states.
+    Raises the reader's error (naming the deck's key) and leaves no file at ``path``."""
+    import yaml
+
+    from myomesh.atomic import write_text
+    path = Path(path)
+    check = path.with_name(path.stem + ".check" + path.suffix)
+    write_text(check, f"# {header}\n" + yaml.safe_dump(deck, sort_keys=False,
+                                                        default_flow_style=None, width=100))
+    try:
+        load_deck(check)
+    except Exception:
+        check.unlink()
+        raise
+    return check.replace(path)
+
+
 def model_from_section(root: Section, base_dir: Path) -> Model:
     """Build a :class:`Model` from a deck already loaded as a :class:`Section`."""
     version = root.raw("version")

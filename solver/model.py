@@ -343,6 +343,42 @@ class Model:
         master = merge_groups(self.mesh.n_nodes, self.merged_pairs)
         for index in range(len(self.steps)):
             step_constraints(self, index, master)
+        self._check_held()
+
+    def _check_held(self) -> None:
+        """Raise :class:`SolverError` naming the blocks of a body that nothing holds: a
+        connected piece (elements, node-node springs, hinge links, shared nodes) with no
+        node under a condition of any step and no ground spring, which would move freely."""
+        from scipy.sparse import coo_matrix
+        from scipy.sparse.csgraph import connected_components
+        n = self.mesh.n_nodes
+        edges, used = [self.merged_pairs], []
+        for block in self.blocks:
+            conn = (self.mesh.hexes if block.kind == "hex" else self.mesh.trusses)[block.cells]
+            used.append(conn.ravel())
+            edges += [conn[:, [0, k]] for k in range(1, conn.shape[1])]
+        held = np.zeros(n, dtype=bool)
+        for springs in self.springs:
+            if springs.anchors is None:
+                edges.append(springs.pairs)
+            else:
+                held[springs.pairs[:, 0]] = True
+        for condition in self.constraints + [c for st in self.steps for c in st.constraints]:
+            held[self.mesh.node_sets[condition.node_set]] = True
+        pairs = np.concatenate([np.asarray(e, np.int64).reshape(-1, 2) for e in edges])
+        graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
+        label = connected_components(graph, directed=False)[1]                 # (n,)
+        nodes = np.unique(np.concatenate(used))
+        free = np.setdiff1d(label[nodes], label[held])
+        if free.size:
+            names = [b.name for b in self.blocks if np.isin(label[(
+                self.mesh.hexes if b.kind == "hex" else self.mesh.trusses)[b.cells]],
+                free).any()]
+            raise SolverError(f"nothing holds block{'s' if len(names) > 1 else ''} "
+                              f"{', '.join(names)}: no node of {'them' if len(names) > 1 else 'it'}"
+                              f" is fixed, prescribed or on a ground spring, nor joined to one "
+                              f"that is, so {'they' if len(names) > 1 else 'it'} would move "
+                              f"freely", where="bcs")
 
     # -- helpers -------------------------------------------------------------------------------
     def _tolerance(self) -> float:

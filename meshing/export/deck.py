@@ -26,10 +26,8 @@ import os
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from myomesh import tissue
-from myomesh.atomic import write_text
 from myomesh.errors import MeshingError
 from myomesh.mesh import Mesh
 from myomesh.solver.materials.fibre_library import FIBRE_LIBRARY
@@ -94,9 +92,10 @@ def build_deck(mesh: Mesh, roles: dict[str, str], mesh_file: str = "mesh.vtu") -
 
 def write_deck(path: str | os.PathLike, mesh: Mesh, roles: dict[str, str],
                mesh_file: str = "mesh.vtu") -> Path:
-    """Write :func:`build_deck` as YAML (atomically), with a header comment."""
-    deck = build_deck(mesh, roles, mesh_file)
-    header = ("# myomesh deck (docs/deck.md) written by `myomesh mesh`: an isometric contraction\n"
-              "# with every bone fixed. Material values are documented defaults "
-              "(meshing/export/deck.py).\n")
-    return write_text(path, header + yaml.safe_dump(deck, sort_keys=False))
+    """Write :func:`build_deck`, validated by the solver's reader before it takes its name
+    (:func:`myomesh.solver.write_deck`: a muscle that nothing holds is an error naming it)."""
+    from myomesh.solver.deck import write_deck as write_checked
+    return write_checked(path, build_deck(mesh, roles, mesh_file),
+                         "myomesh deck (docs/deck.md) written by `myomesh mesh`: an isometric "
+                         "contraction with every bone fixed; material values are the tissue "
+                         "defaults (myomesh/tissue.py)")

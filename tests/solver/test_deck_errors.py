@@ -66,6 +66,7 @@ CASES = [
      "sets.hex_sets.far", "is empty"),
     ("parameter out of range", ("materials", "soft"), {"type": "neo_hookean", "E": -1.0,
                                                         "nu": 0.3}, "materials.soft", "> 0"),
+    ("a body nothing holds", ("bcs",), [], "bcs", "nothing holds block bar"),
 ]
 
 
@@ -77,6 +78,9 @@ def test_bad_deck_one_line(tmp_path, capsys, kind, path, value, key, text):
     elif kind == "activation out of range":
         deck["curves"]["big"] = [[0, 0], [1, 1.5]]
         deck = _set(deck, path, value)
+    elif kind == "a body nothing holds":
+        deck = _set(deck, path, value)
+        deck["steps"][0]["bcs"] = []
     elif kind == "conflicting conditions":
         deck["bcs"].append(value)
         deck["steps"][0]["bcs"][0]["dofs"] = "x"

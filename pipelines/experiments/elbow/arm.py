@@ -57,7 +57,7 @@ from myomesh.mesh import Mesh, submesh
 from myomesh.meshing.export.deck import mesh_fibre_types
 from myomesh.meshing.tendons import add_trusses, tendon_trusses
 from myomesh.pipelines.context import read_json
-from myomesh.pipelines.decks import write_deck
+from myomesh.solver.deck import write_deck
 from myomesh.pipelines.muscle_law import hill_parameters, max_isometric_stress
 from myomesh.pipelines.experiments.elbow.architecture import (Architecture, fusiform_architecture,
                                                               principal_axis)

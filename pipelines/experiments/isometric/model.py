@@ -17,7 +17,7 @@ each is solved alone, which keeps every linear system small.
 
 A muscle the mesh stage gave no origin or insertion cannot be held: that is one error naming
 the muscles, before any deck is written. Each deck is validated by the solver's own reader
-before it is written (myomesh/pipelines/decks.py).
+before it is written (myomesh.solver.write_deck).
 """
 
 from __future__ import annotations
@@ -31,7 +31,7 @@ from myomesh.mesh import submesh
 from myomesh.meshfile import read_mesh, write_mesh
 from myomesh.meshing.export.deck import mesh_fibre_types
 from myomesh.pipelines.context import read_json
-from myomesh.pipelines.decks import write_deck
+from myomesh.solver.deck import write_deck
 from myomesh.pipelines.muscle_law import hill_parameters, max_isometric_stress
 
 HILL_KEY = "experiment.hill"
