@@ -86,6 +86,19 @@ class Experiment:
     template: str = ""
 
 
+def hook(target: str) -> Callable:
+    """The function ``"package.module:function"``, imported on its first call: a plugin's
+    stage hooks stay unloaded while it is only listed or configured."""
+    module_name, _, function = target.partition(":")
+
+    def call(*args, **kwargs):
+        import importlib
+        return getattr(importlib.import_module(module_name), function)(*args, **kwargs)
+    call.__name__ = function
+    call.__qualname__ = target
+    return call
+
+
 def _entry_points() -> dict[str, metadata.EntryPoint]:
     return {ep.name: ep for ep in metadata.entry_points(group=GROUP)}
 

@@ -50,7 +50,7 @@ def check_results(results):
         assert (stages / "segment" / "labels.nii.gz").is_file()
         assert (stages / "report" / "report.html").is_file()
         report = json.loads((stages / "report" / "report.json").read_text())
-        peak = dict(report["validation"]["rows"])["model peak angle"]
+        peak = dict(report["experiment"]["validation"]["rows"])["model peak angle"]
         assert 70.0 <= float(peak.split()[0]) <= 115.0, peak  # the paper's torque peak
         ingest = json.loads((stages / "ingest" / "ingest.json").read_text())
         assert ingest["landmark_source"].endswith(f"{name}/landmarks.json")

@@ -12,26 +12,10 @@ gives and why.
 
 from __future__ import annotations
 
-from myomesh.pipelines.experiment import Experiment, ReportSection
+from myomesh.pipelines.experiment import Experiment, hook
 from myomesh.pipelines.experiments.elbow import config, meshing
 
-
-# The stage hooks import their modules on first use: listing or configuring the experiment
-# stays as light as its config module.
-def _model(ctx) -> dict:
-    from myomesh.pipelines.experiments.elbow.arm import model_stage
-    return model_stage(ctx)
-
-
-def _solve(ctx) -> dict:
-    from myomesh.pipelines.experiments.elbow.torque import solve_stage
-    return solve_stage(ctx)
-
-
-def _report(ctx) -> ReportSection:
-    from myomesh.pipelines.experiments.elbow.report import report
-    return report(ctx)
-
+PACKAGE = "myomesh.pipelines.experiments.elbow"
 
 EXPERIMENT = Experiment(
     name="elbow",
@@ -41,8 +25,8 @@ EXPERIMENT = Experiment(
     mesh_config=meshing.mesh_config,
     mesh_parameters=config.mesh_parameters,
     landmarks=meshing.required_landmarks,
-    model=_model,
-    solve=_solve,
-    report=_report,
+    model=hook(f"{PACKAGE}.arm:model_stage"),
+    solve=hook(f"{PACKAGE}.torque:solve_stage"),
+    report=hook(f"{PACKAGE}.report:report"),
     template=config.TEMPLATE,
 )

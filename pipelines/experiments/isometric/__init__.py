@@ -10,25 +10,10 @@ table), ``model`` (the model stage: the deck), ``solve`` (the solve stage: force
 
 from __future__ import annotations
 
-from myomesh.pipelines.experiment import Experiment, ReportSection
+from myomesh.pipelines.experiment import Experiment, hook
 from myomesh.pipelines.experiments.isometric import config, meshing
 
-
-# The stage hooks import their modules on first use (as the elbow's).
-def _model(ctx) -> dict:
-    from myomesh.pipelines.experiments.isometric.model import model_stage
-    return model_stage(ctx)
-
-
-def _solve(ctx) -> dict:
-    from myomesh.pipelines.experiments.isometric.solve import solve_stage
-    return solve_stage(ctx)
-
-
-def _report(ctx) -> ReportSection:
-    from myomesh.pipelines.experiments.isometric.report import report
-    return report(ctx)
-
+PACKAGE = "myomesh.pipelines.experiments.isometric"
 
 EXPERIMENT = Experiment(
     name="isometric",
@@ -37,8 +22,8 @@ EXPERIMENT = Experiment(
     configure=config.configure,
     mesh_config=meshing.mesh_config,
     mesh_parameters=config.mesh_parameters,
-    model=_model,
-    solve=_solve,
-    report=_report,
+    model=hook(f"{PACKAGE}.model:model_stage"),
+    solve=hook(f"{PACKAGE}.solve:solve_stage"),
+    report=hook(f"{PACKAGE}.report:report"),
     template=config.TEMPLATE,
 )
