@@ -18,10 +18,9 @@ Rules (each a function of the element centroids c_e):
   outside the image, a value outside [0, 1] beyond ``SUM_TOL``, or a negative remainder is an
   error.
 
-Reference values for human biceps brachii: Johnson, Polgar, Weightman & Appleton (1973), "Data
-on the distribution of fibre types in thirty-six human muscles. An autopsy study", J Neurol
-Sci 18:111-129, report type I fibres at about 42 % near the surface and 51 % in the deep part
-(``JOHNSON_1973_BICEPS_TYPE_I``), i.e. deep > superficial, which the ``depth`` rule expresses.
+The ``depth`` rule expresses what fibre-type studies find, deep > superficial type I share:
+for the biceps brachii the elbow experiment's meshing config (pipelines/experiments/elbow/
+meshing.py) holds Johnson et al.'s (1973) 42 % superficial and 51 % deep.
 """
 
 from __future__ import annotations
@@ -36,8 +35,6 @@ from myomesh.errors import ConfigError, MeshingError
 from myomesh.mesh import Mesh
 
 SUM_TOL = 1e-6
-# Type I fraction of human biceps brachii, Johnson et al. 1973 (see module docstring).
-JOHNSON_1973_BICEPS_TYPE_I = {"superficial": 0.423, "deep": 0.505}
 
 
 def check_composition(values, n_types: int, error) -> np.ndarray:

@@ -5,12 +5,13 @@ import numpy as np
 import pytest
 from partb_meshes import cylinder_labels, voxel_mesh
 
-from myomesh.imaging.volume import Geometry, Volume
-from myomesh.meshing.fractions import (JOHNSON_1973_BICEPS_TYPE_I, check_composition,
-                               depth_below_surface, depth_fractions, image_fractions,
-                               proximal_distal_fractions, uniform_fractions)
-from myomesh.meshing.hexfaces import hex_centroids
 from myomesh.errors import ConfigError, MeshingError
+from myomesh.imaging.volume import Geometry, Volume
+from myomesh.meshing.fractions import (check_composition, depth_below_surface, depth_fractions,
+                                       image_fractions, proximal_distal_fractions,
+                                       uniform_fractions)
+from myomesh.meshing.hexfaces import hex_centroids
+from myomesh.pipelines.experiments.elbow.meshing import FRACTIONS_BY_DEPTH
 
 ULP_TOL = 4 * np.finfo(float).eps   # a row sum of k <= 3 renormalised terms: a few ulp
 
@@ -53,9 +54,7 @@ def test_depth_follows_the_distance_to_the_cylinder_surface():
     exact = np.minimum(radius - np.hypot(c[:, 0], c[:, 1]),
                        np.minimum(c[:, 2], 6 * h - c[:, 2]))
     assert np.abs(d - exact).max() <= h
-    sup = np.array([JOHNSON_1973_BICEPS_TYPE_I["superficial"],
-                    1 - JOHNSON_1973_BICEPS_TYPE_I["superficial"]])
-    deep = np.array([JOHNSON_1973_BICEPS_TYPE_I["deep"], 1 - JOHNSON_1973_BICEPS_TYPE_I["deep"]])
+    sup, deep = (np.array(FRACTIONS_BY_DEPTH[k]) for k in ("superficial", "deep"))
     f = depth_fractions(mesh, ids, sup, deep)
     assert np.abs(f.sum(axis=1) - 1).max() <= ULP_TOL
     # linear in normalised depth: the deepest element gets the deep value exactly, and type I
