@@ -309,6 +309,8 @@ def _muscle_fibres(mesh, muscle: _Muscle, partners, landmarks, tol, warnings):
     ids = mesh.hex_sets[muscle.name]
     method = sec.string("method", "laplace", choices=FIBRE_METHODS)
     fallback = sec.string("fallback", "none", choices=("none", "principal_axis"))
+    ends_fallback = sec.string("ends_fallback", "none", choices=("none", "principal_end"))
+    ends_fraction = sec.number("ends_fraction", 0.05, positive=True, maximum=0.45)
     origin_sel, insertion_sel = sec.raw("origin", "auto"), sec.raw("insertion", "auto")
     sec.done()
     origin_sel = Section(origin_sel, sec.source, sec.key_path("origin")) \
@@ -322,7 +324,18 @@ def _muscle_fibres(mesh, muscle: _Muscle, partners, landmarks, tol, warnings):
     try:
         origin = _region(mesh, origin_sel, "origin", sec, ids, patches, landmarks)
         insertion = _region(mesh, insertion_sel, "insertion", sec, ids, patches, landmarks)
-        origin, insertion = _complete_ends(origin, insertion, patches, muscle.name, mesh)
+        try:
+            origin, insertion = _complete_ends(origin, insertion, patches, muscle.name, mesh)
+        except MeshingError as exc:
+            if ends_fallback != "principal_end" or origin is not None or insertion is not None:
+                raise
+            warnings.append(f"{muscle.name}: {exc.message}; its ends are its two ends along its "
+                            f"principal axis instead")
+            origin, insertion = (
+                _principal_end(mesh, ids, boundary_nodes(mesh, ids),
+                               Section({"principal_end": end, "fraction": ends_fraction},
+                                       sec.source, sec.key_path("ends_fallback")))
+                for end in ("upper", "lower"))
     except MeshingError as exc:
         if fallback != "principal_axis" and method == "laplace":
             raise

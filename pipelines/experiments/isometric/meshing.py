@@ -1,10 +1,10 @@
 """The isometric experiment's meshing config (docs/mesh_config.md), built from the label
 table alone: every ``muscle`` label (or those ``experiment.muscles`` names) a Laplace-fibred
-solid, every ``bone`` label a bone, every
-``tendon`` label a tendon label. A muscle's origin and insertion are its contacts with the
-bones and tendon labels (``auto``) where the table has any, else its two ends along its
-principal axis (``principal_end``, upper = origin); ``experiment.ends`` overrides them per
-muscle and ``experiment.tendons`` adds tendon trusses. One fibre type, ``generic``
+solid, every ``bone`` label a bone, every ``tendon`` label a tendon label. A muscle's origin
+and insertion are its contacts with the bones and tendon labels (``auto``), or, for a muscle
+that touches fewer than two, its two ends along its principal axis (``ends_fallback:
+principal_end``, upper = origin); ``experiment.ends`` overrides them per muscle and
+``experiment.tendons`` adds tendon trusses. One fibre type, ``generic``
 (solver/materials/fibre_library.py), fills every muscle. Each label keeps its largest
 connected piece only (``keep_largest_component``): a piece the segmentation left apart from
 the muscle's two ends would be held by nothing.
@@ -44,7 +44,6 @@ def mesh_config(ctx, labels, landmarks: dict) -> dict:
         if unknown:
             raise ConfigError(f"{', '.join(unknown)}: not a muscle of the label table "
                               f"(muscles: {', '.join(muscles)})", where=f"{where}.{key}")
-    automatic = bones or tendon_labels
     config: dict = {"bones": bones, "tendon_labels": tendon_labels,
                     "keep_largest_component": True, "interfaces": "separate",
                     "fibre_types": list(FIBRE_TYPES), "muscles": {},
@@ -52,10 +51,9 @@ def mesh_config(ctx, labels, landmarks: dict) -> dict:
                     "picture": False}
     for name in muscles:
         ends = cfg.ends.get(name, {})
-        fibres = {"method": "laplace", "fallback": "principal_axis"}
-        for end, extreme in (("origin", "upper"), ("insertion", "lower")):
-            fibres[end] = ends.get(end, "auto" if automatic else
-                                   {"principal_end": extreme, "fraction": cfg.end_fraction})
+        fibres = {"method": "laplace", "fallback": "principal_axis",
+                  "ends_fallback": "principal_end", "ends_fraction": cfg.end_fraction,
+                  "origin": ends.get("origin", "auto"), "insertion": ends.get("insertion", "auto")}
         config["muscles"][name] = {"model": "solid", "fibres": fibres,
                                    "tendons": _tendons(cfg.tendons.get(name, []), name,
                                                        ctx.config.model.tendon, where)}
