@@ -182,3 +182,13 @@ def add_trusses(mesh: Mesh, new: Trusses) -> Mesh:
                 truss_data=truss_data, node_sets=dict(mesh.node_sets),
                 hex_sets=dict(mesh.hex_sets), truss_sets=truss_sets,
                 fibre_types=mesh.fibre_types)
+
+
+def tendon_modulus(mesh: Mesh, truss_sets: list[str]) -> float:
+    """The Young's modulus (MPa) the trusses of ``truss_sets`` carry (``truss_data["modulus"]``):
+    one value for all of them, else a :class:`MeshingError` naming the sets."""
+    values = np.concatenate([mesh.truss_data["modulus"][mesh.truss_sets[t]] for t in truss_sets])
+    if np.ptp(values):
+        raise MeshingError(f"tendon truss sets {', '.join(truss_sets)}: one modulus expected, "
+                           f"found {values.min():g}..{values.max():g} MPa")
+    return float(values[0])

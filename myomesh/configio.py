@@ -165,6 +165,13 @@ class Section:
             return value
         return Section(value, self._source, self.key_path(key))
 
+    def mapping(self, key: str, default: Any = _MISSING) -> dict:
+        """A mapping value as loaded (for keys passed on verbatim, e.g. material overrides)."""
+        value = self.raw(key, default)
+        if not isinstance(value, dict):
+            raise self.error(key, f"expected a mapping, found {type(value).__name__}")
+        return value
+
     def list(self, key: str, default: Any = _MISSING) -> list:
         """A list value; mapping items come back as :class:`Section` objects."""
         value = self.raw(key, default)

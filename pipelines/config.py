@@ -26,7 +26,7 @@ from myomesh import tissue
 from myomesh.configio import Section
 from myomesh.errors import ConfigError
 from myomesh.pipelines.context import PHANTOM
-from myomesh.pipelines.experiment import DEFAULT, PHANTOM_DEFAULT, load_experiment
+from myomesh.pipelines.experiment import DEFAULT, PHANTOM_DEFAULT, Experiment, load_experiment
 
 STAGES = ("ingest", "segment", "mesh", "qa", "model", "solve", "report")
 
@@ -99,16 +99,15 @@ class ModelConfig:
 
 @dataclass(frozen=True)
 class ExperimentChoice:
-    """The experiment: its registered ``name``, its parsed config section ``config`` (the
-    plugin's frozen dataclass) and the ``module`` its code lives in (hashed into the keys)."""
+    """The experiment: its registered ``name``, the loaded ``plugin``
+    (:class:`myomesh.pipelines.experiment.Experiment`), its parsed config section ``config``
+    (the plugin's frozen dataclass) and the ``module`` its code lives in (hashed into the
+    keys)."""
 
     name: str
+    plugin: Experiment
     config: Any
     module: str
-
-    def plugin(self):
-        """The :class:`myomesh.pipelines.experiment.Experiment` object."""
-        return load_experiment(self.name)[0]
 
 
 @dataclass(frozen=True)
@@ -175,7 +174,8 @@ def _experiment(s: Section, default: str) -> ExperimentChoice:
     name = s.string("name", default)
     experiment, module = load_experiment(name, where=f"{s.source or 'config'}: "
                                                      f"{s.key_path('name')}")
-    return ExperimentChoice(name=name, config=experiment.configure(s), module=module)
+    return ExperimentChoice(name=name, plugin=experiment, config=experiment.configure(s),
+                            module=module)
 
 
 def _input(s: Section) -> InputConfig:
@@ -214,7 +214,7 @@ def _segment(s: Section, inputs: InputConfig) -> SegmentConfig:
     if use != "labels" and inputs.labels is not None:
         raise s.error("use", f"is {use} but a label map is given ({inputs.labels}): the mesh "
                              f"stage meshes one label map; drop one of them")
-    out = SegmentConfig(use=use, options=_mapping(s, "options"))
+    out = SegmentConfig(use=use, options=s.mapping("options", {}))
     s.done()
     return out
 
@@ -222,7 +222,7 @@ def _segment(s: Section, inputs: InputConfig) -> SegmentConfig:
 def _mesh(s: Section) -> MeshConfig:
     out = MeshConfig(element_size_mm=s.number("element_size_mm", 6.0, positive=True,
                                               maximum=50.0),
-                     options=_mapping(s, "options"))
+                     options=s.mapping("options", {}))
     s.done()
     return out
 
@@ -250,13 +250,6 @@ def _report(s: Section) -> ReportConfig:
     return out
 
 
-def _mapping(s: Section, key: str) -> dict:
-    value = s.raw(key, {})
-    if not isinstance(value, dict):
-        raise s.error(key, f"expected a mapping, found {type(value).__name__}")
-    return value
-
-
 def stage_parameters(cfg: StudyConfig, stage: str) -> dict:
     """The JSON-able parameters ``stage`` depends on (hashed into its cache key)."""
     experiment = {"name": cfg.experiment.name, "config": asdict(cfg.experiment.config)}
@@ -268,7 +261,7 @@ def stage_parameters(cfg: StudyConfig, stage: str) -> dict:
                     "label_table": cfg.input.label_table},
         "mesh": {**asdict(cfg.mesh), "tendon_modulus_mpa": cfg.model.tendon.youngs_modulus_mpa,
                  "experiment": cfg.experiment.name,
-                 **cfg.experiment.plugin().mesh_parameters(cfg.experiment.config)},
+                 **cfg.experiment.plugin.mesh_parameters(cfg.experiment.config)},
         "qa": {"render_3d": cfg.report.render_3d},
         "model": {"model": asdict(cfg.model), "experiment": experiment},
         "solve": {"experiment": experiment},

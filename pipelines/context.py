@@ -39,6 +39,10 @@ class StageContext:
         """The experiment's own config section, as its ``configure`` hook parsed it."""
         return self.config.experiment.config
 
+    def where(self, key: str) -> str:
+        """Where a problem with the config key ``key`` lies, for an error: ``<file>: key``."""
+        return f"{self.config.source or 'config'}: {key}"
+
     def output(self, name: str) -> Path:
         """A path for ``name`` inside this stage's folder (refuses escapes)."""
         path = inside(self.work, name)

@@ -44,6 +44,16 @@ class Picture:
     renderer: str = "matplotlib"
 
 
+def render_template(path: Path, **values) -> str:
+    """The HTML of the jinja2 template ``path`` with ``values``: autoescaped, and an undefined
+    name is an error rather than an empty string."""
+    import jinja2
+    env = jinja2.Environment(loader=jinja2.FileSystemLoader(path.parent),
+                             autoescape=jinja2.select_autoescape(["html", "j2"]),
+                             undefined=jinja2.StrictUndefined)
+    return env.get_template(path.name).render(**values)
+
+
 def embed(pic: Picture) -> dict:
     """``pic`` as the report templates show it: name, title, renderer, base64 PNG ``b64``."""
     return {"name": pic.name, "title": pic.title, "renderer": pic.renderer,

@@ -14,8 +14,6 @@ import base64
 import time
 from pathlib import Path
 
-import jinja2
-
 from myomesh.atomic import write_json, write_text
 from myomesh.pipelines import render
 from myomesh.pipelines.context import read_json, versions
@@ -49,11 +47,8 @@ def report_stage(ctx, experiment) -> dict:
     pictures = {"segmentation": render.embed_folder(inp["qa"], "slice_"),
                 "quality": render.embed_folder(inp["qa"], "hist_"),
                 "renders": renders + [render.embed(v) for v in section.views]}
-    env = jinja2.Environment(loader=jinja2.FileSystemLoader(TEMPLATES),
-                             autoescape=jinja2.select_autoescape(["html", "j2"]),
-                             undefined=jinja2.StrictUndefined)
-    html = env.get_template("report.html.j2").render(pictures=pictures,
-                                                     experiment_html=section.html, **data)
+    html = render.render_template(TEMPLATES / "report.html.j2", pictures=pictures,
+                                  experiment_html=section.html, **data)
     write_text(ctx.output("report.html"), html)
     write_json(ctx.output("report.json"), data)
     return {"warnings": len(warnings), "experiment": ctx.config.experiment.name,

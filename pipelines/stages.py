@@ -85,10 +85,10 @@ def _stage(name: str) -> Callable[[StageContext], dict]:
     (imported on first use, which keeps ``myomesh --help`` fast)."""
     def call(ctx: StageContext) -> dict:
         if name in ("model", "solve"):
-            return getattr(ctx.config.experiment.plugin(), name)(ctx)
+            return getattr(ctx.config.experiment.plugin, name)(ctx)
         if name == "report":
             from myomesh.pipelines.report import report_stage
-            return report_stage(ctx, ctx.config.experiment.plugin())
+            return report_stage(ctx, ctx.config.experiment.plugin)
         return getattr(sys.modules[__name__], f"{name}_stage")(ctx)
     call.__name__ = f"{name}_stage"
     return call
@@ -353,7 +353,7 @@ def segment_stage(ctx: StageContext) -> dict:
     if cfg.use == "ground_truth" and truth is None:
         raise InputError("segment.use is ground_truth but the input has no ground truth "
                          "(only the phantom has one)",
-                         where=f"{ctx.config.source or 'config'}: segment.use")
+                         where=ctx.where("segment.use"))
     chosen = truth if cfg.use == "ground_truth" else seg
     write_labelmap(chosen, ctx.output("labels.nii.gz"))
     write_json(ctx.output("segmentation.json"), result)
@@ -364,7 +364,7 @@ def mesh_options(ctx: StageContext, labels, landmarks: dict) -> dict:
     """The meshing config (docs/mesh_config.md): the experiment's for these labels and
     landmarks, with the study's element size, and ``mesh.options`` merged over it."""
     cfg = ctx.config
-    base = cfg.experiment.plugin().mesh_config(ctx, labels, landmarks)
+    base = cfg.experiment.plugin.mesh_config(ctx, labels, landmarks)
     return merge({**base, "element_size_mm": cfg.mesh.element_size_mm}, cfg.mesh.options)
 
 
@@ -386,11 +386,10 @@ def mesh_stage(ctx: StageContext) -> dict:
     landmarks = {k: np.asarray(v) for k, v in
                  read_json(ctx.inputs["ingest"] / "landmarks.json").items()}
     experiment = ctx.config.experiment
-    require_landmarks(experiment.plugin().landmarks(experiment.config), landmarks,
+    require_landmarks(experiment.plugin.landmarks(experiment.config), landmarks,
                       read_json(ctx.inputs["ingest"] / "ingest.json")["landmarks_searched"],
-                      where=f"{ctx.config.source or 'config'}: experiment {experiment.name}")
-    where = (f"{ctx.config.source or 'config'}: mesh (the {experiment.name} "
-             f"experiment's meshing config)")
+                      where=ctx.where(f"experiment {experiment.name}"))
+    where = ctx.where(f"mesh (the {experiment.name} experiment's meshing config)")
     bundle = mesh_from_labels(labels, Section(mesh_options(ctx, labels, landmarks), where),
                               landmarks,
                               progress=lambda step: ctx.console.print(f"[dim]    {step}[/]"))

@@ -30,6 +30,7 @@ import numpy as np
 from myomesh import tissue
 from myomesh.errors import MeshingError
 from myomesh.mesh import Mesh
+from myomesh.meshing.tendons import tendon_modulus
 from myomesh.solver.materials.fibre_library import FIBRE_LIBRARY
 
 BONE = {"type": "neo_hookean", "E": tissue.BONE_YOUNGS_MODULUS_MPA,
@@ -79,10 +80,7 @@ def build_deck(mesh: Mesh, roles: dict[str, str], mesh_file: str = "mesh.vtu") -
             blocks.append({"name": name, "material": name, "truss_set": name,
                            "activation": "activation"})
         elif role == "tendon":
-            modulus = mesh.truss_data["modulus"][mesh.truss_sets[name]]
-            if np.ptp(modulus):
-                raise MeshingError(f"tendon {name!r}: one modulus per truss set, found several")
-            materials[name] = {"type": "tendon_linear", "E": float(modulus[0])}
+            materials[name] = {"type": "tendon_linear", "E": tendon_modulus(mesh, [name])}
             blocks.append({"name": name, "material": name, "truss_set": name})
         else:
             raise MeshingError(f"set {name!r}: unknown role {role!r}")

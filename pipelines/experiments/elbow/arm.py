@@ -55,7 +55,7 @@ from myomesh.atomic import write_json
 from myomesh.errors import ConfigError, InputError
 from myomesh.mesh import Mesh, submesh
 from myomesh.meshing.export.deck import mesh_fibre_types
-from myomesh.meshing.tendons import add_trusses, tendon_trusses
+from myomesh.meshing.tendons import add_trusses, tendon_modulus, tendon_trusses
 from myomesh.pipelines.context import read_json
 from myomesh.solver.deck import write_deck
 from myomesh.pipelines.muscle_law import hill_parameters, max_isometric_stress
@@ -316,17 +316,6 @@ TENDON_TYPE = "tendon_linear"
 MUSCLE_HEX_TYPE = "hill_muscle"
 MUSCLE_TRUSS_TYPE = "hill_truss"
 
-def tendon_modulus(mesh: Mesh, truss_sets: list[str]) -> float:
-    """The Young's modulus (MPa) the mesh stage gave the tendon trusses of ``truss_sets``
-    (``truss_data["modulus"]``); one value for all of them."""
-    values = np.concatenate([mesh.truss_data["modulus"][mesh.truss_sets[t]] for t in truss_sets])
-    if np.ptp(values):
-        raise InputError(f"tendon truss sets {truss_sets} have several moduli "
-                         f"({values.min():g}..{values.max():g} MPa); the arm takes one",
-                         where="mesh.vtu")
-    return float(values[0])
-
-
 def build_deck(mesh: Mesh, frame: ElbowFrame, bone, elbow, element_size_mm: float,
                fibre_types: list[dict], architecture: Architecture | None = None,
                proximal_anchor: np.ndarray | None = None, mesh_file: str = "mesh.vtu") -> dict:
@@ -430,7 +419,7 @@ def model_stage(ctx) -> dict:
     ingest = read_json(ctx.inputs["ingest"] / "ingest.json")
     landmarks = read_json(ctx.inputs["ingest"] / "landmarks.json")
     frame = elbow_frame(landmarks, elbow.joint, mesh,
-                        imaged_angle(elbow, ingest, f"{ctx.config.source or 'config'}: experiment"),
+                        imaged_angle(elbow, ingest, ctx.where("experiment")),
                         where)
     sets = arm_sets(mesh, frame, where)
     fibre_types = mesh_fibre_types(mesh, mesh.hex_sets[MUSCLE])

@@ -90,9 +90,7 @@ def mesh_parameters(cfg: ElbowConfig) -> dict:
 
 
 def _muscle(m: Section) -> MuscleConfig:
-    hill = m.raw("hill", {})
-    if not isinstance(hill, dict):
-        raise m.error("hill", f"expected a mapping, found {type(hill).__name__}")
+    hill = m.mapping("hill", {})
     muscle = MuscleConfig(
         kind=m.string("kind", "hex3d", choices=("hex3d", "truss1d")),
         optimal_fibre_length_mm=m.number("optimal_fibre_length_mm", 128.0, positive=True),

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import jinja2
 import numpy as np
 
 from myomesh.pipelines import render
@@ -110,11 +109,8 @@ def report(ctx) -> ReportSection:
     pictures = {"convergence": [render.embed(convergence)],
                 "torque": render.embed_folder(solve_dir),
                 "validation": [render.embed(comparison)]}
-    env = jinja2.Environment(loader=jinja2.FileSystemLoader(Path(__file__).parent),
-                             autoescape=jinja2.select_autoescape(["html", "j2"]),
-                             undefined=jinja2.StrictUndefined)
-    html = env.get_template("report.html.j2").render(
-        model=model, solve=solve, torque=solve, validation=val, pictures=pictures)
+    html = render.render_template(Path(__file__).parent / "report.html.j2", model=model,
+                                  solve=solve, torque=solve, validation=val, pictures=pictures)
     views = [model_view(model_dir / "mesh.vtu")] if study.report.render_3d else []
     return ReportSection(
         title="Elbow torque-angle experiment", html=html,

@@ -49,7 +49,7 @@ def configure(s: Section) -> IsometricConfig:
         steps=s.number("steps", 6, integer=True, minimum=2, maximum=1000),
         prestretch=s.number("prestretch", 1.0, minimum=0.5, maximum=1.8),
         end_fraction=s.number("end_fraction", 0.05, positive=True, maximum=0.45),
-        hill=_mapping(s, "hill"), ends=_mapping(s, "ends"), tendons=_mapping(s, "tendons"))
+        hill=s.mapping("hill", {}), ends=s.mapping("ends", {}), tendons=s.mapping("tendons", {}))
     s.done()
     return out
 
@@ -58,13 +58,6 @@ def mesh_parameters(cfg: IsometricConfig) -> dict:
     """What the meshing depends on: the ends and tendons of the muscles."""
     return {"muscles": list(cfg.muscles), "end_fraction": cfg.end_fraction, "ends": cfg.ends,
             "tendons": cfg.tendons}
-
-
-def _mapping(s: Section, key: str) -> dict:
-    value = s.raw(key, {})
-    if not isinstance(value, dict):
-        raise s.error(key, f"expected a mapping, found {type(value).__name__}")
-    return value
 
 
 TEMPLATE = """\

@@ -31,7 +31,7 @@ def mesh_config(ctx, labels, landmarks: dict) -> dict:
     """The meshing config of the module docstring."""
     cfg = ctx.experiment_config
     muscles = muscle_names(labels)
-    where = f"{ctx.config.source or 'config'}: experiment"
+    where = ctx.where("experiment")
     unknown = sorted(set(cfg.muscles) - set(muscles))
     if unknown:
         raise ConfigError(f"{', '.join(unknown)}: not a muscle of the label table (muscles: "

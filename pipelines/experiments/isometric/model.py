@@ -30,6 +30,7 @@ from myomesh.errors import InputError
 from myomesh.mesh import submesh
 from myomesh.meshfile import read_mesh, write_mesh
 from myomesh.meshing.export.deck import mesh_fibre_types
+from myomesh.meshing.tendons import tendon_modulus
 from myomesh.pipelines.context import read_json
 from myomesh.solver.deck import write_deck
 from myomesh.pipelines.muscle_law import hill_parameters, max_isometric_stress
@@ -80,8 +81,7 @@ def build_deck(mesh, roles: dict[str, str], study, cfg, mesh_file: str = "mesh.v
             if tendon is None:
                 bcs.append({"type": "fixed", "node_set": f"{name}_{end}"})
     for name in [n for n, r in roles.items() if r == "tendon"]:
-        modulus = mesh.truss_data["modulus"][mesh.truss_sets[name]]
-        materials[name] = {"type": "tendon_linear", "E": float(modulus.max())}
+        materials[name] = {"type": "tendon_linear", "E": tendon_modulus(mesh, [name])}
         blocks.append({"name": name, "material": name, "truss_set": name})
     return {"version": 1, "mesh": mesh_file,
             "curves": {"activation": [[0.0, 0.0], [cfg.activation_ramp_s, cfg.max_activation]]

@@ -6,7 +6,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import jinja2
 import numpy as np
 
 from myomesh.pipelines import render
@@ -39,11 +38,8 @@ def report(ctx) -> ReportSection:
             table[name]["activation"], {"model": (table[name]["force_n"], "-o")},
             "activation", "force (N)", f"force_{name}", f"{name}: force over the activation "
             f"ramp (phi sigma0 PCSA = {info['max_isometric_force_n']:.0f} N)"))
-    env = jinja2.Environment(loader=jinja2.FileSystemLoader(Path(__file__).parent),
-                             autoescape=jinja2.select_autoescape(["html", "j2"]),
-                             undefined=jinja2.StrictUndefined)
-    html = env.get_template("report.html.j2").render(rows=rows, solve=solve,
-                                                     pictures=pictures)
+    html = render.render_template(Path(__file__).parent / "report.html.j2", rows=rows,
+                                  solve=solve, pictures=pictures)
     total = sum(r["force_n"] for r in rows)
     return ReportSection(
         title="Isometric contraction of every muscle", html=html,
