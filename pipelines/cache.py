@@ -61,7 +61,8 @@ def digest_tree(path: str | os.PathLike) -> str:
 
 def code_digest(modules: tuple[str, ...]) -> str:
     """SHA-256 hex of the myomesh version plus the source of ``modules`` (a package name
-    hashes every ``.py`` file and template below it). A module that cannot be found hashes as
+    hashes every file below it but compiled bytecode: its modules, templates and package data,
+    such as the elbow experiment's reference tables). A module that cannot be found hashes as
     ``missing``, so installing it later changes the key."""
     h = hashlib.sha256(myomesh.__version__.encode())
     for name in sorted(set(modules)):
@@ -80,8 +81,7 @@ def _module_files(name: str) -> list[Path]:
         return []
     if spec.submodule_search_locations:            # a package (or a plain data folder)
         return sorted(p for root in spec.submodule_search_locations for p in Path(root).rglob("*")
-                      if p.is_file() and p.suffix in (".py", ".html", ".j2", ".css")
-                      and "__pycache__" not in p.parts)
+                      if p.is_file() and p.suffix != ".pyc" and "__pycache__" not in p.parts)
     return [Path(spec.origin)] if spec.origin else []
 
 

@@ -26,6 +26,20 @@ def test_digests_are_content_based(tmp_path):
         digest_tree(tmp_path / "missing")
 
 
+def test_code_digest_tracks_package_data(tmp_path, monkeypatch):
+    """A plugin package's data (the elbow's reference tables) is part of its code digest: an
+    edited table reruns the stages that read it."""
+    package = tmp_path / "digest_probe_pkg"
+    (package / "data").mkdir(parents=True)
+    (package / "__init__.py").write_text("")
+    table = package / "data" / "reference.csv"
+    table.write_text("angle_deg,torque_nm\n0,1\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    before = code_digest(("digest_probe_pkg",))
+    table.write_text("angle_deg,torque_nm\n0,2\n")
+    assert code_digest(("digest_probe_pkg",)) != before
+
+
 def test_code_digest_tracks_module_sources():
     assert code_digest(("myomesh.pipelines.cache",)) == code_digest(("myomesh.pipelines.cache",))
     assert code_digest(("myomesh.pipelines.cache",)) != code_digest(("myomesh.pipelines.config",))
