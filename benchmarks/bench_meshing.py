@@ -187,7 +187,8 @@ def _fibres(mesh) -> dict:
     partners = {n: mesh.hex_sets[n] for n in ("humerus", "radius", "biceps_tendon")
                 if n in mesh.hex_sets}
     try:
-        origin, insertion = choose_ends(contact_patches(mesh, muscle, partners), "biceps")
+        origin, insertion = choose_ends(contact_patches(mesh, muscle, partners), "biceps",
+                                        mesh.nodes)
         laplace_fibres(mesh, muscle, origin.nodes, insertion.nodes, muscle="biceps",
                        unreached="principal_axis")
         method = "laplace"

@@ -11,7 +11,9 @@ A muscle's origin and insertion are groups of its boundary nodes. They are found
   nodes within a radius (mm) of a world point (e.g. an image landmark).
 
 Automatic choice (:func:`choose_ends`): the largest patch and, among patches with at least
-10 % of its nodes (and >= 3 nodes), the one whose centroid is farthest from it. The origin is
+10 % of its nodes, less the nodes they share with it (a patch with another partner next to
+it, e.g. where two bones meet, keeps only its own nodes, and >= 3 of them), the one whose
+centroid is farthest from it. The origin is
 the one of the two whose centroid is more superior (larger world z, LPS +S); name them in the
 config when that convention does not fit.
 """
@@ -91,14 +93,20 @@ def _large(patches: list[Patch]) -> list[Patch]:
     return [p for p in patches if len(p.nodes) >= floor]
 
 
-def choose_ends(patches: list[Patch], muscle: str) -> tuple[Patch, Patch]:
-    """Origin and insertion among ``patches`` by the automatic rule of the module docstring."""
+def choose_ends(patches: list[Patch], muscle: str,
+                points: np.ndarray) -> tuple[Patch, Patch]:
+    """Origin and insertion among ``patches`` by the automatic rule of the module docstring;
+    ``points`` (n, 3) mm: the mesh's nodes."""
     if not patches:
         raise MeshingError(f"muscle {muscle!r} touches no tendon or bone, so its origin and "
                            "insertion cannot be detected; give fibres.origin and "
                            "fibres.insertion in the config, or use method principal_axis")
     first = patches[0]
-    others = _large(patches)[1:]
+    others = []
+    for p in _large(patches)[1:]:
+        own = p.nodes[~np.isin(p.nodes, first.nodes)]
+        if len(own) >= 3:
+            others.append(Patch(p.partner, own, points[own].mean(axis=0)))
     if not others:
         raise MeshingError(f"muscle {muscle!r} has one contact region only (with "
                            f"{first.partner!r}, {len(first.nodes)} nodes), so its origin and "

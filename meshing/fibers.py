@@ -95,10 +95,12 @@ def laplace_fibres(mesh: Mesh, hex_ids: np.ndarray, origin_nodes: np.ndarray,
     insertion = np.isin(local_nodes, insertion_nodes)                # (n,)
     if not origin.any() or not insertion.any():
         which = "origin" if not origin.any() else "insertion"
-        raise MeshingError(f"muscle {muscle!r}: the {which} region has no node on the muscle")
+        raise MeshingError(f"muscle {muscle!r}: the {which} region has no node on the muscle; "
+                           f"give fibres.{which} on its surface")
     if (origin & insertion).any():
         raise MeshingError(f"muscle {muscle!r}: origin and insertion regions share "
-                           f"{int((origin & insertion).sum())} nodes")
+                           f"{int((origin & insertion).sum())} nodes; give fibres.origin and "
+                           f"fibres.insertion regions apart")
     reached_node = _reached_nodes(hexes_local, n, origin, insertion, muscle, unreached)
     reached = reached_node[hexes_local[:, 0]]                        # (e,) element reached
     towards = mesh.nodes[insertion_nodes].mean(0) - mesh.nodes[origin_nodes].mean(0)

@@ -70,6 +70,7 @@ class _Muscle:
     fibres: Section
     fractions: Section | None
     tendons: list
+    auto_tendons: Section
     line: Section | None
 
 
@@ -160,17 +161,30 @@ def mesh_from_labels(labels: LabelMap, config: Section | dict,
     step("tendons")
     roles = {n: "bone" for n in bones} | {m.name: "muscle" for m in muscles if m.model == "solid"}
     for muscle in muscles:
-        for spec in muscle.tendons:
-            new = _tendon(mesh, muscle.name, spec, ends[muscle.name], landmarks, contact_tol)
-            mesh = add_trusses(mesh, new)
-            roles[new.name] = "tendon"
-            report["tendons"][new.name] = new.summary
+        held: set[str] = set()
+        for auto in (False, True):
+            specs = _auto_tendons(mesh, muscle, ends[muscle.name], held, bones, tendon_labels,
+                                  contact_tol, report["warnings"]) if auto else muscle.tendons
+            for spec in specs:
+                new = _tendon(mesh, muscle.name, spec, ends[muscle.name], landmarks, contact_tol)
+                mesh = add_trusses(mesh, new)
+                roles[new.name] = "tendon"
+                report["tendons"][new.name] = new.summary
+                held.add(new.summary["end"])
         if muscle.model == "line":
             new = _line_muscle(mesh, muscle, ends[muscle.name])
             mesh = add_trusses(mesh, new)
             roles[new.name] = "muscle_line"
             report["muscles"][muscle.name]["line"] = new.summary
 
+    if "deck" in exports:
+        from myomesh.meshing.export.deck import unheld_muscles
+        unheld = unheld_muscles(mesh, roles)
+        if unheld:
+            raise root.error("exports", f"a deck needs every solid muscle held at its origin and "
+                                        f"insertion, and {', '.join(unheld)} has none (its "
+                                        f"fibres fell back to the principal axis): give "
+                                        f"fibres.origin and fibres.insertion")
     drop = list(tendon_labels) + [m.name for m in muscles if m.model == "line"]
     mesh = drop_hexes(mesh, np.concatenate([mesh.hex_sets[n] for n in drop] or [[]]).astype(int),
                       set_names=drop)
@@ -215,11 +229,12 @@ def _muscles(root: Section, table: set[str], fibre_types: tuple[str, ...]) -> li
         fibres = m.section("fibres", {})
         fractions = m.section("fractions", None)
         tendons = m.list("tendons", [])
+        auto_tendons = m.section("auto_tendons", {})
         line = m.section("line", None) if model == "line" else None
         if model != "line" and m.has("line"):
             raise m.error("line", "only a muscle with model: line takes a line section")
         m.done()
-        out.append(_Muscle(name, model, fibres, fractions, tendons, line))
+        out.append(_Muscle(name, model, fibres, fractions, tendons, auto_tendons, line))
     if not out:
         raise root.error("muscles", "list at least one muscle")
     return out
@@ -369,7 +384,7 @@ def _complete_ends(origin, insertion, patches, muscle, mesh):
     if origin is not None and insertion is not None:
         return origin, insertion
     if origin is None and insertion is None:
-        o, i = choose_ends(patches, muscle)
+        o, i = choose_ends(patches, muscle, mesh.nodes)
         return o.nodes, i.nodes
     given = origin if origin is not None else insertion
     which = "insertion" if origin is not None else "origin"
@@ -466,6 +481,43 @@ def _tendon(mesh, muscle: str, spec, ends, landmarks, tol):
     return new
 
 
+def _auto_tendons(mesh, muscle: _Muscle, ends, held: set[str], bones, tendon_labels, tol,
+                  warnings) -> list[Section]:
+    """The tendons of ``auto_tendons`` (docs/mesh_config.md): for each end of the muscle that
+    touches a tendon label (a contact patch with it shares nodes with the end; the label whose
+    patches share the most) which itself touches a bone, a tendon from that end via the label
+    to the bone it touches most (its largest contact patch). The ends in ``held`` (those the
+    muscle's own ``tendons`` hold) are left out; a tendon label that touches no bone is a
+    warning (that end stays where it is)."""
+    sec = muscle.auto_tendons
+    enabled = sec.boolean("enabled", False)
+    modulus = sec.number("modulus_mpa", DEFAULT_TENDON_MODULUS_MPA, positive=True)
+    sec.done()
+    if not enabled or ends[0] is None or not tendon_labels:
+        return []
+    ids = mesh.hex_sets[muscle.name]
+    patches = contact_patches(mesh, ids, {t: mesh.hex_sets[t] for t in tendon_labels}, tol)
+    out = []
+    for end, nodes in zip(("origin", "insertion"), ends):
+        shared = {}
+        for p in patches:
+            shared[p.partner] = shared.get(p.partner, 0) + int(np.isin(p.nodes, nodes).sum())
+        shared = {k: v for k, v in shared.items() if v}
+        if end in held or not shared:
+            continue
+        label = max(shared, key=shared.get)
+        on_bones = contact_patches(mesh, mesh.hex_sets[label],
+                                   {b: mesh.hex_sets[b] for b in bones}, tol)
+        if not on_bones:
+            warnings.append(f"{muscle.name}: its {end} touches the tendon label {label!r}, "
+                            f"which touches no bone, so no tendon holds it")
+            continue
+        spec = {"name": f"{muscle.name}_{end}_tendon", "end": end,
+                "bone": on_bones[0].partner, "via": label, "modulus_mpa": modulus}
+        out.append(Section(spec, sec.source, sec.path))
+    return out
+
+
 def _line_muscle(mesh, muscle: _Muscle, ends):
     sec = muscle.line
     if sec is None:
@@ -513,7 +565,8 @@ def write_bundle(bundle: MeshBundle, out_dir: str | os.PathLike, progress=None) 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     (out / "mesh_report.json").unlink(missing_ok=True)     # incomplete until rewritten
-    ctx = ExportContext(quality=bundle.quality, roles=bundle.roles)
+    ctx = ExportContext(quality=bundle.quality, roles=bundle.roles,
+                        tendons=bundle.report["tendons"])
     written = []
     for name in bundle.exports:
         step(f"export {name}")

@@ -104,7 +104,10 @@ def solve(model: Model, out_dir: str | os.PathLike, progress: bool = True) -> Re
     t_start = 0.0
     amg, amg_free = None, None
     try:
-        with bar:
+        # A diverging trial iterate may overflow in the material laws; Newton refuses the
+        # non-finite residual it gives and cuts back (solver/newton.py), so numpy's floating-
+        # point warnings about it would only be noise.
+        with bar, np.errstate(over="ignore", invalid="ignore", divide="ignore"):
             for index, step in enumerate(model.steps):
                 cond = system.conditions(index)
 

@@ -21,11 +21,13 @@ from myomesh.mesh import Mesh
 @dataclass(frozen=True)
 class ExportContext:
     """What exporters need beyond the mesh: per-hex ``quality`` arrays (m,), the role of each
-    hex/truss set (``muscle``, ``bone``, ``tendon``, ``muscle_line``), and the file name the
-    deck refers to for the mesh."""
+    hex/truss set (``muscle``, ``bone``, ``tendon``, ``muscle_line``), the mesh report's
+    ``tendons`` entries (truss set -> its ``muscle`` and ``end``), and the file name the deck
+    refers to for the mesh."""
 
     quality: dict[str, np.ndarray] = field(default_factory=dict)
     roles: dict[str, str] = field(default_factory=dict)
+    tendons: dict[str, dict] = field(default_factory=dict)
     mesh_file: str = "mesh.vtu"
 
 
@@ -42,7 +44,7 @@ def _feb(path: Path, mesh: Mesh, ctx: ExportContext) -> Path:
 
 
 def _deck(path: Path, mesh: Mesh, ctx: ExportContext) -> Path:
-    return write_deck(path, mesh, ctx.roles, ctx.mesh_file)
+    return write_deck(path, mesh, ctx.roles, ctx.tendons, ctx.mesh_file)
 
 
 EXPORTS = {"vtu": ("mesh.vtu", _vtu), "abaqus": ("mesh.inp", _inp),

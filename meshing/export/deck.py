@@ -1,82 +1,121 @@
-"""The solver's own deck (``docs/deck.md``, version 1) for a meshed model: an isometric
-contraction to start from.
+"""The solver's own deck (``docs/deck.md``, version 1) for a meshed model: every muscle held at
+its imaged length and activated, every bone held. One builder serves ``myomesh mesh``'s
+``deck`` export and the ``isometric`` experiment's model stage, so the two write the same
+model for the same mesh.
 
-The deck refers to the mesh file (``mesh.vtu``) beside it and holds:
+The deck refers to the mesh file beside it and holds:
 
-- ``materials``: per bone ``neo_hookean``, per muscle ``hill_muscle`` (hexes) or
-  ``hill_truss`` (line muscles), with the tissue defaults of myomesh/tissue.py (bone E and
-  nu, the muscle's phi and E_E, and for hexes its connective matrix), and one entry per
-  ``Mesh.fibre_types`` (:func:`mesh_fibre_types`); per tendon truss set ``tendon_linear``
-  with E = ``truss_data["modulus"]``;
-- ``blocks``: one per bone and muscle hex set and per tendon or line-muscle truss set (bones
-  ``standard``, muscles the tissue defaults' formulation), muscles driven by the curve
-  ``activation``;
-- ``curves``: ``activation`` rising from 0 to 1 in 0.2 s and held;
-- ``bcs``: every bone's node set fixed (isometric: the reaction forces on the bones are the
-  muscle-tendon forces);
-- ``steps``: one step ``isometric`` to t = 1 s with dt = 0.05 s.
+- ``materials`` and ``blocks``: per bone a ``neo_hookean`` hex block (``standard``, E and nu
+  of ``bone``); per muscle a ``hill_muscle`` hex block (the tissue defaults' formulation) with
+  the Hill parameters of :func:`myomesh.muscle_law.hill_parameters` (the mesh's fibre types,
+  the connective matrix :data:`ISOMETRIC_MATRIX`, the protocol's ``hill`` overrides) at the
+  protocol's ``prestretch``; per line muscle a ``hill_truss`` block; per tendon truss set a
+  ``tendon_linear`` block with the modulus the mesh gave it. Muscles are driven by the curve
+  ``activation``.
+- ``bcs``: every bone's node set fixed (an isometric test holds the bones: their reactions
+  are the muscle-tendon forces); each solid muscle's ``<muscle>_origin`` and
+  ``<muscle>_insertion`` node sets fixed unless a tendon truss set leaves from that end (the
+  tendon then holds it from its bone). Fixing a contact patch with a bone is the same as tying
+  the muscle to that held bone.
+- ``curves``: ``activation`` rising linearly from 0 to ``max_activation`` over
+  ``activation_ramp_s`` and held for ``hold_s``.
+- ``steps``: one step ``activate`` over ramp + hold in ``steps`` increments, a frame written
+  at every increment.
 
-Edit materials, conditions and steps for the experiment at hand; the parameters above are
-documented defaults, not fitted values.
+A solid muscle without an origin or insertion node set (its fibres fell back to the principal
+axis) cannot be held: one error naming the muscles, before anything is written.
 """
 
 from __future__ import annotations
 
 import os
+from dataclasses import dataclass, field
 from pathlib import Path
-
-import numpy as np
 
 from myomesh import tissue
 from myomesh.errors import MeshingError
 from myomesh.mesh import Mesh
 from myomesh.meshing.tendons import tendon_modulus
-from myomesh.solver.materials.fibre_library import FIBRE_LIBRARY
+from myomesh.muscle_law import hill_parameters, mesh_fibre_types
 
-BONE = {"type": "neo_hookean", "E": tissue.BONE_YOUNGS_MODULUS_MPA,
-        "nu": tissue.BONE_POISSON_RATIO}
-ACTIVATION = [[0.0, 0.0], [0.2, 1.0], [1.0, 1.0]]
-STEP = {"name": "isometric", "t_end": 1.0, "dt": 0.05}
-
-
-def mesh_fibre_types(mesh: Mesh, hex_ids: np.ndarray | None) -> list[dict]:
-    """The Hill material's ``fibre_types`` for the mesh's fibre types (``Mesh.fibre_types``;
-    ``generic`` without any): each the solver's built-in ``library`` type of that name, else
-    ``generic``, with ``fraction`` the mean over the hexes ``hex_ids`` of the mesh's
-    per-element fractions (equal shares without them), to 6 digits."""
-    types = mesh.fibre_types or ("generic",)
-    frac = mesh.hex_data.get("fractions")
-    if frac is not None and hex_ids is not None and len(hex_ids):
-        mean = frac[hex_ids].mean(axis=0)
-        mean = mean / mean.sum()
-    else:
-        mean = np.full(len(types), 1.0 / len(types))
-    return [{"name": t, "library": t if t in FIBRE_LIBRARY else "generic",
-             "fraction": round(float(f), 6)} for t, f in zip(types, mean)]
+# The connective matrix of a muscle held at both ends and fully activated: 5x the tissue
+# default's shear modulus (myomesh/tissue.py), 10x its bulk modulus (nu 0.45 kept). With the
+# passive-muscle default of 10 kPa three of the twenty real thigh muscles (10 mm hexes)
+# inverted an element next to a clamped end at full activation, and so did the arm phantom's
+# biceps between its tendons; with 50 kPa all of them solve, and the end force of one thigh
+# muscle moved by 3.6 % between 10 and 50 kPa (docs/validation.md). Active muscle is stiffer
+# across its fibres than passive muscle.
+ISOMETRIC_MATRIX = {"shear_modulus": 0.05, "bulk_modulus": 0.5}
+BONE = {"E": tissue.BONE_YOUNGS_MODULUS_MPA, "nu": tissue.BONE_POISSON_RATIO}
 
 
-def build_deck(mesh: Mesh, roles: dict[str, str], mesh_file: str = "mesh.vtu") -> dict:
-    """The deck mapping (module docstring). ``roles`` maps hex/truss set names to ``bone``,
-    ``muscle``, ``tendon`` or ``muscle_line``; sets without a role are left out."""
+@dataclass(frozen=True)
+class IsometricProtocol:
+    """Activation from 0 to ``max_activation`` over ``activation_ramp_s`` s, held ``hold_s``
+    s, in ``steps`` increments; ``prestretch`` = fibre length at the imaged posture / optimal
+    fibre length for every muscle (1: the scan shows the fibres at their optimal length);
+    ``hill``: overrides of every solid muscle's Hill material (docs/fiber.md keys)."""
+
+    max_activation: float = 1.0
+    activation_ramp_s: float = 0.1
+    hold_s: float = 0.05
+    steps: int = 6
+    prestretch: float = 1.0
+    hill: dict = field(default_factory=dict)
+
+
+def held_ends(muscle: str, tendons: dict[str, dict]) -> dict[str, str | None]:
+    """End (``origin``/``insertion``) of ``muscle`` -> the tendon truss set leaving from it,
+    or None (the end is fixed). ``tendons``: the mesh report's tendon entries (set name ->
+    its ``muscle`` and ``end``)."""
+    held = {t["end"]: name for name, t in tendons.items() if t["muscle"] == muscle}
+    return {end: held.get(end) for end in ("origin", "insertion")}
+
+
+def unheld_muscles(mesh: Mesh, roles: dict[str, str]) -> list[str]:
+    """The solid muscles of ``roles`` without ``<muscle>_origin`` and ``_insertion`` node
+    sets: nothing in the deck could hold them."""
+    return [m for m, r in roles.items() if r == "muscle"
+            and {f"{m}_origin", f"{m}_insertion"} - set(mesh.node_sets)]
+
+
+def build_deck(mesh: Mesh, roles: dict[str, str], tendons: dict[str, dict],
+               protocol: IsometricProtocol, bone: dict | None = None,
+               mesh_file: str = "mesh.vtu", hill_key: str = "hill") -> dict:
+    """The deck mapping of the module docstring. ``roles``: hex/truss set name -> ``bone``,
+    ``muscle``, ``muscle_line`` or ``tendon`` (sets without a role are left out);
+    ``tendons``: the mesh report's tendon entries (:func:`held_ends`); ``bone``: ``E`` (MPa)
+    and ``nu`` (default :data:`BONE`); ``hill_key``: the config key of ``protocol.hill``,
+    named by errors in it."""
+    unheld = unheld_muscles(mesh, roles)
+    if unheld:
+        many = len(unheld) > 1
+        raise MeshingError(f"muscle{'s' if many else ''} {', '.join(unheld)} "
+                           f"{'have' if many else 'has'} no origin or insertion region "
+                           f"(the mesh report's warnings say why), so nothing would hold "
+                           f"{'them' if many else 'it'}: give fibres.origin and "
+                           f"fibres.insertion", where=mesh_file)
+    bone = bone or BONE
     materials, blocks, bcs = {}, [], []
     for name, role in roles.items():
         if role == "bone":
-            materials[name] = dict(BONE)
+            materials[name] = {"type": "neo_hookean", "E": bone["E"], "nu": bone["nu"]}
             blocks.append({"name": name, "material": name, "hex_set": name,
                            "formulation": "standard"})
-            if name not in mesh.node_sets:
-                raise MeshingError(f"bone {name!r} has no node set to fix in the deck")
             bcs.append({"type": "fixed", "node_set": name})
         elif role == "muscle":
-            materials[name] = {"type": "hill_muscle", **tissue.MUSCLE_HILL,
-                               **tissue.MUSCLE_MATRIX,
-                               "fibre_types": mesh_fibre_types(mesh, mesh.hex_sets[name])}
+            hill = hill_parameters({**ISOMETRIC_MATRIX, **protocol.hill}, True,
+                                   mesh_fibre_types(mesh, mesh.hex_sets[name]), hill_key)
+            materials[name] = {"type": "hill_muscle", "prestretch": protocol.prestretch, **hill}
             blocks.append({"name": name, "material": name, "hex_set": name,
                            "formulation": tissue.MUSCLE_HEX_FORMULATION,
                            "activation": "activation"})
+            bcs += [{"type": "fixed", "node_set": f"{name}_{end}"}
+                    for end, tendon in held_ends(name, tendons).items() if tendon is None]
         elif role == "muscle_line":
-            materials[name] = {"type": "hill_truss", **tissue.MUSCLE_HILL,
-                               "fibre_types": mesh_fibre_types(mesh, None)}
+            materials[name] = {"type": "hill_truss",
+                               **hill_parameters({}, False, mesh_fibre_types(mesh, None),
+                                                 hill_key)}
             blocks.append({"name": name, "material": name, "truss_set": name,
                            "activation": "activation"})
         elif role == "tendon":
@@ -84,16 +123,24 @@ def build_deck(mesh: Mesh, roles: dict[str, str], mesh_file: str = "mesh.vtu") -
             blocks.append({"name": name, "material": name, "truss_set": name})
         else:
             raise MeshingError(f"set {name!r}: unknown role {role!r}")
-    return {"version": 1, "mesh": mesh_file, "curves": {"activation": ACTIVATION},
-            "materials": materials, "blocks": blocks, "bcs": bcs, "steps": [dict(STEP)]}
+    t_end = protocol.activation_ramp_s + protocol.hold_s
+    ramp = [[0.0, 0.0], [protocol.activation_ramp_s, protocol.max_activation]]
+    return {"version": 1, "mesh": mesh_file,
+            "curves": {"activation": ramp + ([[round(t_end, 9), protocol.max_activation]]
+                                             if protocol.hold_s > 0 else [])},
+            "materials": materials, "blocks": blocks, "bcs": bcs,
+            "steps": [{"name": "activate", "t_end": round(t_end, 9),
+                       "dt": round(t_end / protocol.steps, 9), "output_every": 1}]}
 
 
 def write_deck(path: str | os.PathLike, mesh: Mesh, roles: dict[str, str],
-               mesh_file: str = "mesh.vtu") -> Path:
-    """Write :func:`build_deck`, validated by the solver's reader before it takes its name
-    (:func:`myomesh.solver.write_deck`: a muscle that nothing holds is an error naming it)."""
+               tendons: dict[str, dict], mesh_file: str = "mesh.vtu") -> Path:
+    """Write :func:`build_deck` with the default :class:`IsometricProtocol`, validated by the
+    solver's reader before it takes its name (:func:`myomesh.solver.write_deck`: a body that
+    nothing holds is an error naming it)."""
     from myomesh.solver.deck import write_deck as write_checked
-    return write_checked(path, build_deck(mesh, roles, mesh_file),
-                         "myomesh deck (docs/deck.md) written by `myomesh mesh`: an isometric "
-                         "contraction with every bone fixed; material values are the tissue "
-                         "defaults (myomesh/tissue.py)")
+    return write_checked(path, build_deck(mesh, roles, tendons, IsometricProtocol(),
+                                          mesh_file=mesh_file),
+                         "myomesh deck (docs/deck.md) written by `myomesh mesh`: every muscle "
+                         "held at its imaged length and activated, every bone fixed (the "
+                         "isometric experiment's model); run: myomesh solve deck.yaml --out DIR")

@@ -39,6 +39,9 @@ def model():
     z = mesh.nodes[:, 2]
     end = np.intersect1d(np.unique(mesh.hexes[muscle]), np.flatnonzero(z == 3.0))
     mesh.node_sets["biceps|radius"] = end
+    mesh.node_sets["biceps_insertion"] = end
+    mesh.node_sets["biceps_origin"] = np.intersect1d(np.unique(mesh.hexes[muscle]),
+                                                     np.flatnonzero(z == 9.0))
     mesh.node_sets["radius_surface"] = attachment_candidates(mesh, bone, bone="radius")
     mesh.node_sets["radius"] = np.unique(mesh.hexes[bone])
     t = tendon_trusses(mesh, muscle, end, mesh.node_sets["radius_surface"],
@@ -155,11 +158,12 @@ def test_febio_structure(model, tmp_path):
 
 
 ROLES = {"radius": "bone", "biceps": "muscle", "biceps_tendon_distal": "tendon"}
+TENDONS = {"biceps_tendon_distal": {"muscle": "biceps", "end": "insertion"}}
 
 
 def test_deck_reads_back_through_the_solver(model, tmp_path):
     from myomesh.solver.deck import load_deck
-    ctx = ExportContext(roles=ROLES)
+    ctx = ExportContext(roles=ROLES, tendons=TENDONS)
     EXPORTS["vtu"][1](tmp_path / "mesh.vtu", model, ctx)
     path = EXPORTS["deck"][1](tmp_path / "deck.yaml", model, ctx)
     deck = load_deck(path)                      # the solver validates every key
@@ -182,8 +186,11 @@ def test_deck_reads_back_through_the_solver(model, tmp_path):
     assert [t["library"] for t in types] == ["type_I", "type_IIa", "type_IIx"]
     mean = model.hex_data["fractions"][model.hex_sets["biceps"]].mean(axis=0)
     np.testing.assert_allclose([t["fraction"] for t in types], mean, rtol=1e-12)
-    assert text["bcs"] == [{"type": "fixed", "node_set": "radius"}]
-    assert [s.name for s in deck.steps] == ["isometric"]
+    # the bone fixed; the origin, from which no tendon leaves, fixed; the insertion held by
+    # its tendon
+    assert text["bcs"] == [{"type": "fixed", "node_set": "radius"},
+                           {"type": "fixed", "node_set": "biceps_origin"}]
+    assert [s.name for s in deck.steps] == ["activate"]
 
 
 def test_abaqus_fractions_with_continuation_lines(tmp_path):

@@ -23,7 +23,7 @@ def _angle_deg(a, b):
 def _auto_fibres(mesh):
     muscle = mesh.hex_sets["muscle"]
     patches = contact_patches(mesh, muscle, {"tendon": mesh.hex_sets["tendon"]})
-    origin, insertion = choose_ends(patches, "muscle")
+    origin, insertion = choose_ends(patches, "muscle", mesh.nodes)
     return laplace_fibres(mesh, muscle, origin.nodes, insertion.nodes), origin, insertion
 
 

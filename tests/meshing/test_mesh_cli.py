@@ -12,6 +12,7 @@ from partb_meshes import cylinder_labels
 
 from myomesh.imaging.phantom import make_arm_phantom
 from myomesh.meshfile import read_mesh
+from myomesh.muscle_law import max_isometric_stress
 from myomesh.pipelines.cli import main
 
 DOC = Path(__file__).resolve().parents[2] / "docs" / "mesh_config.md"
@@ -32,7 +33,11 @@ def _doc_config() -> dict:
     return yaml.safe_load(block.group(1))
 
 
-def test_documented_example_on_the_phantom(tmp_path):
+@pytest.fixture(scope="module")
+def documented_example(tmp_path_factory):
+    """The documented example meshed from the phantom's ground-truth labels: (the output
+    folder, the exit code)."""
+    tmp_path = tmp_path_factory.mktemp("documented")
     ph = make_arm_phantom(spacing_mm=2.0)
     entries = [{"id": e.id, "name": e.name, "role": e.role} for e in ph.labels.table.entries]
     img = sitk.GetImageFromArray(ph.labels.array.transpose(2, 1, 0).astype(np.uint8))
@@ -49,6 +54,11 @@ def test_documented_example_on_the_phantom(tmp_path):
     out = tmp_path / "out"
     code = main(["mesh", str(labels), "--config", str(tmp_path / "mesh.yaml"), "--out", str(out),
                  "--landmarks", str(tmp_path / "landmarks.yaml")])
+    return out, code
+
+
+def test_documented_example_on_the_phantom(documented_example):
+    out, code = documented_example
     assert code == 0
     report = json.loads((out / "mesh_report.json").read_text())
     assert report["complete"] is True
@@ -84,6 +94,31 @@ def test_documented_example_on_the_phantom(tmp_path):
     quality = json.loads((out / "quality.json").read_text())
     assert quality["metrics"]["scaled_jacobian"]["min"] > 0
     assert (out / "fibres.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_the_documented_example_deck_solves(documented_example):
+    """The deck `myomesh mesh` exports for the phantom's ground-truth labels is the isometric
+    experiment's model (meshing/export/deck.py) and solves: the biceps, held by its two
+    tendons from the fixed humerus and radius, fully activated. The reactions balance, and the
+    biceps' pull is 40-100 % of phi sigma0 PCSA: end-to-end fibres through a muscle that
+    tapers to its distal tendon carry the force of its thinnest section, below the PCSA's
+    (docs/validation.md), and never more than the PCSA's."""
+    out, code = documented_example
+    assert code == 0
+    deck = yaml.safe_load((out / "deck.yaml").read_text())
+    assert deck["bcs"] == [{"type": "fixed", "node_set": b} for b in ("humerus", "radius", "ulna")]
+    assert main(["solve", str(out / "deck.yaml"), "--out", str(out / "solve"), "--quiet"]) == 0
+    lines = (out / "solve" / "reactions.csv").read_text().splitlines()
+    last = dict(zip(lines[0].split(","), lines[-1].split(",")))
+    force = {b: np.array([float(last[f"{b}:F{c}"]) for c in "xyz"]) for b in ("humerus", "radius")}
+    pull = np.linalg.norm(force["radius"])
+    # ulna untouched and nothing else held: the two tendons' reactions balance, to well within
+    # Newton's residual tolerance
+    np.testing.assert_allclose(force["humerus"] + force["radius"], 0, atol=1e-4 * pull)
+    report = json.loads((out / "mesh_report.json").read_text())
+    pcsa = report["muscles"]["biceps"]["architecture"]["pcsa_mm2"]
+    phi_sigma0 = max_isometric_stress(deck["materials"]["biceps"], "biceps")
+    assert 0.4 * phi_sigma0 * pcsa <= pull <= phi_sigma0 * pcsa
 
 
 NAMES = [{"id": 1, "name": "muscle", "role": "muscle"}, {"id": 2, "name": "tendon",

@@ -8,7 +8,7 @@ import pytest
 from myomesh.errors import InputError
 from myomesh.mesh import Mesh
 from myomesh.pipelines.experiments.elbow import arm
-from myomesh.pipelines.muscle_law import hill_parameters
+from myomesh.muscle_law import hill_parameters
 from myomesh.pipelines.experiments.elbow.config import JointConfig, ProtocolConfig
 
 

@@ -54,11 +54,10 @@ from myomesh import tissue
 from myomesh.atomic import write_json
 from myomesh.errors import ConfigError, InputError
 from myomesh.mesh import Mesh, submesh
-from myomesh.meshing.export.deck import mesh_fibre_types
 from myomesh.meshing.tendons import add_trusses, tendon_modulus, tendon_trusses
+from myomesh.muscle_law import hill_parameters, max_isometric_stress, mesh_fibre_types
 from myomesh.pipelines.context import read_json
 from myomesh.solver.deck import write_deck
-from myomesh.pipelines.muscle_law import hill_parameters, max_isometric_stress
 from myomesh.pipelines.experiments.elbow.architecture import (Architecture, fusiform_architecture,
                                                               principal_axis)
 from myomesh.pipelines.experiments.elbow.meshing import BONES, MUSCLE

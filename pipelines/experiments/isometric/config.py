@@ -13,25 +13,20 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from myomesh.configio import Section
+from myomesh.meshing.export.deck import IsometricProtocol
 
 
 @dataclass(frozen=True)
 class IsometricConfig:
-    """``activation_ramp_s`` s from 0 to ``max_activation``, then held ``hold_s`` s, solved in
-    ``steps`` increments; ``prestretch`` = fibre length at the imaged posture / optimal fibre
-    length, for every muscle (1: the scan shows the fibres at their optimal length);
+    """``protocol``: the activation, prestretch and Hill overrides of every muscle
+    (:class:`myomesh.meshing.export.deck.IsometricProtocol`, whose defaults are this section's);
     ``muscles``: the muscle labels to model (all the table's muscles when empty);
     ``end_fraction``: the share of a muscle's length its automatic ends take where it touches
     no bone or tendon label."""
 
+    protocol: IsometricProtocol = IsometricProtocol()
     muscles: tuple[str, ...] = ()
-    max_activation: float = 1.0
-    activation_ramp_s: float = 0.1
-    hold_s: float = 0.05
-    steps: int = 6
-    prestretch: float = 1.0
     end_fraction: float = 0.05
-    hill: dict = field(default_factory=dict)
     ends: dict = field(default_factory=dict)
     tendons: dict = field(default_factory=dict)
 
@@ -41,15 +36,19 @@ def configure(s: Section) -> IsometricConfig:
     muscles = s.list("muscles", [])
     if not all(isinstance(m, str) and m for m in muscles):
         raise s.error("muscles", f"expected a list of muscle label names, found {muscles!r}")
+    d = IsometricProtocol()
+    protocol = IsometricProtocol(
+        max_activation=s.number("max_activation", d.max_activation, positive=True, maximum=1.0),
+        activation_ramp_s=s.number("activation_ramp_s", d.activation_ramp_s, positive=True),
+        hold_s=s.number("hold_s", d.hold_s, nonnegative=True),
+        steps=s.number("steps", d.steps, integer=True, minimum=2, maximum=1000),
+        prestretch=s.number("prestretch", d.prestretch, minimum=0.5, maximum=1.8),
+        hill=s.mapping("hill", {}))
     out = IsometricConfig(
-        muscles=tuple(muscles),
-        max_activation=s.number("max_activation", 1.0, positive=True, maximum=1.0),
-        activation_ramp_s=s.number("activation_ramp_s", 0.1, positive=True),
-        hold_s=s.number("hold_s", 0.05, nonnegative=True),
-        steps=s.number("steps", 6, integer=True, minimum=2, maximum=1000),
-        prestretch=s.number("prestretch", 1.0, minimum=0.5, maximum=1.8),
-        end_fraction=s.number("end_fraction", 0.05, positive=True, maximum=0.45),
-        hill=s.mapping("hill", {}), ends=s.mapping("ends", {}), tendons=s.mapping("tendons", {}))
+        protocol=protocol, muscles=tuple(muscles),
+        end_fraction=s.number("end_fraction", IsometricConfig.end_fraction, positive=True,
+                              maximum=0.45),
+        ends=s.mapping("ends", {}), tendons=s.mapping("tendons", {}))
     s.done()
     return out
 
@@ -60,15 +59,16 @@ def mesh_parameters(cfg: IsometricConfig) -> dict:
             "tendons": cfg.tendons}
 
 
-TEMPLATE = """\
+_D = IsometricProtocol()
+TEMPLATE = f"""\
   muscles: []                  # muscle labels to model; [] = every muscle of the label table
-  max_activation: 1.0          # activation at the end of the ramp
-  activation_ramp_s: 0.1       # s, 0 -> max_activation
-  hold_s: 0.05                 # s held at max_activation
-  steps: 6                     # increments over ramp + hold
-  prestretch: 1.0              # fibre length in the scan / optimal fibre length (1: optimal)
-  end_fraction: 0.05           # automatic ends of a muscle touching no bone: 5 % of its length
-  hill: {}                     # overrides of every muscle's Hill material (docs/fiber.md)
-  ends: {}                     # per muscle {origin: selector, insertion: selector} (docs/mesh_config.md)
-  tendons: {}                  # per muscle a list of tendons to bones (docs/mesh_config.md)
+  max_activation: {_D.max_activation}          # activation at the end of the ramp
+  activation_ramp_s: {_D.activation_ramp_s}       # s, 0 -> max_activation
+  hold_s: {_D.hold_s}                 # s held at max_activation
+  steps: {_D.steps}                     # increments over ramp + hold
+  prestretch: {_D.prestretch}              # fibre length in the scan / optimal fibre length (1: optimal)
+  end_fraction: {IsometricConfig.end_fraction}           # automatic ends of a muscle touching no bone: this share of its length
+  hill: {{}}                     # overrides of every muscle's Hill material (docs/fiber.md)
+  ends: {{}}                     # per muscle {{origin: selector, insertion: selector}} (docs/mesh_config.md)
+  tendons: {{}}                  # per muscle a list of tendons to bones (docs/mesh_config.md)
 """

@@ -3,8 +3,11 @@ table alone: every ``muscle`` label (or those ``experiment.muscles`` names) a La
 solid, every ``bone`` label a bone, every ``tendon`` label a tendon label. A muscle's origin
 and insertion are its contacts with the bones and tendon labels (``auto``), or, for a muscle
 that touches fewer than two, its two ends along its principal axis (``ends_fallback:
-principal_end``, upper = origin); ``experiment.ends`` overrides them per muscle and
-``experiment.tendons`` adds tendon trusses. One fibre type, ``generic``
+principal_end``, upper = origin); ``experiment.ends`` overrides them per muscle. An end that
+touches a tendon label which touches a bone is held by tendon trusses through that label to
+the bone (``auto_tendons``, the study's tendon modulus); ``experiment.tendons`` adds tendon
+trusses to the bones it names. Every other end is held where it is (fixed by the model stage:
+on a held bone, the same as a tie to it). One fibre type, ``generic``
 (solver/materials/fibre_library.py), fills every muscle. Each label keeps its largest
 connected piece only (``keep_largest_component``): a piece the segmentation left apart from
 the muscle's two ends would be held by nothing.
@@ -54,15 +57,18 @@ def mesh_config(ctx, labels, landmarks: dict) -> dict:
         fibres = {"method": "laplace", "fallback": "principal_axis",
                   "ends_fallback": "principal_end", "ends_fraction": cfg.end_fraction,
                   "origin": ends.get("origin", "auto"), "insertion": ends.get("insertion", "auto")}
+        modulus = ctx.config.model.tendon.youngs_modulus_mpa
         config["muscles"][name] = {"model": "solid", "fibres": fibres,
                                    "tendons": _tendons(cfg.tendons.get(name, []), name,
-                                                       ctx.config.model.tendon, where)}
+                                                       modulus, where),
+                                   "auto_tendons": {"enabled": True, "modulus_mpa": modulus}}
     return config
 
 
-def _tendons(specs, muscle: str, tendon, where: str) -> list[dict]:
-    """The muscle's tendon specs with the study's tendon modulus where they give none."""
+def _tendons(specs, muscle: str, modulus_mpa: float, where: str) -> list[dict]:
+    """The muscle's tendon specs with the study's tendon modulus (MPa) where they give
+    none."""
     if not isinstance(specs, list) or not all(isinstance(t, dict) for t in specs):
         raise ConfigError(f"expected a list of tendons {{name, end, bone, ...}}, found {specs!r}",
                           where=f"{where}.tendons.{muscle}")
-    return [{"modulus_mpa": tendon.youngs_modulus_mpa, **spec} for spec in specs]
+    return [{"modulus_mpa": modulus_mpa, **spec} for spec in specs]

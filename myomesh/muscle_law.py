@@ -1,8 +1,8 @@
 """The Hill material of a meshed muscle, as every experiment builds it (docs/fiber.md keys).
 
 :func:`hill_parameters`: the tissue defaults' phi and E_E (myomesh/tissue.py), the mesh's
-fibre types (myomesh.meshing.export.deck.mesh_fibre_types: library types with the muscle's
-mean fractions; the hexes' own fractions take precedence over that mean), for 3-D hexes the
+fibre types (:func:`mesh_fibre_types`: library types with the muscle's mean fractions; the
+hexes' own fractions take precedence over that mean), for 3-D hexes the
 tissue defaults' connective matrix and Thelen's (2003) passive fibre tension scaled by the
 maximal isometric stress, and the user's overrides last. Without the passive tension, or with
 a linear 0.45 MPa (Morrow et al. 2010's small-strain modulus), the elbow's fleshy ends localised
@@ -15,9 +15,28 @@ active muscle at optimal fibre length exerts per unit physiological cross-sectio
 
 from __future__ import annotations
 
+import numpy as np
+
 from myomesh import tissue
 from myomesh.errors import ConfigError
-from myomesh.solver.materials.fibre_library import library_fibre
+from myomesh.mesh import Mesh
+from myomesh.solver.materials.fibre_library import FIBRE_LIBRARY, library_fibre
+
+
+def mesh_fibre_types(mesh: Mesh, hex_ids: np.ndarray | None) -> list[dict]:
+    """The Hill material's ``fibre_types`` for the mesh's fibre types (``Mesh.fibre_types``;
+    ``generic`` without any): each the solver's built-in ``library`` type of that name, else
+    ``generic``, with ``fraction`` the mean over the hexes ``hex_ids`` of the mesh's
+    per-element fractions (equal shares without them), to 6 digits."""
+    types = mesh.fibre_types or ("generic",)
+    frac = mesh.hex_data.get("fractions")
+    if frac is not None and hex_ids is not None and len(hex_ids):
+        mean = frac[hex_ids].mean(axis=0)
+        mean = mean / mean.sum()
+    else:
+        mean = np.full(len(types), 1.0 / len(types))
+    return [{"name": t, "library": t if t in FIBRE_LIBRARY else "generic",
+             "fraction": round(float(f), 6)} for t, f in zip(types, mean)]
 
 
 def max_isometric_stress(hill: dict, where: str) -> float:
