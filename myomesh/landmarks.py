@@ -69,6 +69,17 @@ def require_landmarks(needed: Iterable[str], landmarks: Mapping[str, np.ndarray]
                      f"{', '.join(sorted(landmarks)) or 'none'})", where=where)
 
 
+def selector_landmarks(config) -> set[str]:
+    """The names of every ``landmark:`` region selector anywhere in a config mapping or list
+    (docs/mesh_config.md), to check them all before any work."""
+    if isinstance(config, dict):
+        own = {config["landmark"]} if isinstance(config.get("landmark"), str) else set()
+        return own.union(*(selector_landmarks(v) for v in config.values()))
+    if isinstance(config, list):
+        return set().union(*(selector_landmarks(v) for v in config))
+    return set()
+
+
 def _read_named(data: dict, path: Path) -> dict[str, np.ndarray]:
     return {str(name): _point(value, f"landmark {name!r}", path) for name, value in data.items()}
 

@@ -44,7 +44,7 @@ from rich.console import Console
 
 from myomesh.atomic import inside, write_json
 from myomesh.errors import InputError
-from myomesh.landmarks import read_landmarks, require_landmarks
+from myomesh.landmarks import read_landmarks, require_landmarks, selector_landmarks
 from myomesh.pipelines.cache import StageStore, code_digest, digest_json, digest_tree, exclusive
 from myomesh.pipelines.config import STAGES, StudyConfig, stage_parameters
 from myomesh.pipelines.context import PHANTOM, StageContext, read_json, versions
@@ -386,11 +386,15 @@ def mesh_stage(ctx: StageContext) -> dict:
     landmarks = {k: np.asarray(v) for k, v in
                  read_json(ctx.inputs["ingest"] / "landmarks.json").items()}
     experiment = ctx.config.experiment
-    require_landmarks(experiment.plugin.landmarks(experiment.config), landmarks,
-                      read_json(ctx.inputs["ingest"] / "ingest.json")["landmarks_searched"],
+    searched = read_json(ctx.inputs["ingest"] / "ingest.json")["landmarks_searched"]
+    require_landmarks(experiment.plugin.landmarks(experiment.config), landmarks, searched,
+                      where=ctx.where(f"experiment {experiment.name}"))
+    options = mesh_options(ctx, labels, landmarks)
+    # the landmark selectors of experiment keys (e.g. experiment.ends) and mesh.options
+    require_landmarks(selector_landmarks(options), landmarks, searched,
                       where=ctx.where(f"experiment {experiment.name}"))
     where = ctx.where(f"mesh (the {experiment.name} experiment's meshing config)")
-    bundle = mesh_from_labels(labels, Section(mesh_options(ctx, labels, landmarks), where),
+    bundle = mesh_from_labels(labels, Section(options, where),
                               landmarks,
                               progress=lambda step: ctx.console.print(f"[dim]    {step}[/]"))
     write_bundle(bundle, ctx.work)

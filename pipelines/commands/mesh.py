@@ -23,7 +23,7 @@ from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
 from myomesh.imaging.io import read_labelmap
 from myomesh.meshing.pipeline import mesh_from_labels, write_bundle
 from myomesh.configio import Section, load_mapping
-from myomesh.landmarks import read_landmarks, require_landmarks
+from myomesh.landmarks import read_landmarks, require_landmarks, selector_landmarks
 
 NAME = "mesh"
 HELP = "label map -> hex mesh with fibres, fibre-type fractions, tendon trusses and exports"
@@ -43,7 +43,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     data = load_mapping(args.config)
     landmarks = read_landmarks(args.landmarks) if args.landmarks else {}
-    require_landmarks(_landmark_names(data), landmarks,
+    require_landmarks(selector_landmarks(data), landmarks,
                       [args.landmarks] if args.landmarks else [], where=args.config)
     config = Section(data, args.config)
     labels = read_labelmap(args.labels, table=args.table)
@@ -65,12 +65,3 @@ def run(args: argparse.Namespace) -> int:
         console.print(f"warning: {warning}")
     return 0
 
-
-def _landmark_names(node) -> set[str]:
-    """The names of every ``landmark:`` selector anywhere in a config mapping or list."""
-    if isinstance(node, dict):
-        own = {node["landmark"]} if isinstance(node.get("landmark"), str) else set()
-        return own.union(*(_landmark_names(v) for v in node.values()))
-    if isinstance(node, list):
-        return set().union(*(_landmark_names(v) for v in node))
-    return set()

@@ -66,3 +66,19 @@ def test_volumes_and_the_label_table(thigh_run):
     model = json.loads((thigh_run / "stages" / "model" / "muscles.json").read_text())
     for name, m in model.items():
         assert m["volume_ml"] == pytest.approx(seg["segmented_ml"][name], rel=0.25), name
+
+
+def test_landmarks_of_experiment_ends_are_all_checked_before_meshing(tmp_path, capsys):
+    """``experiment.ends`` selectors naming landmarks that no file gives: one error listing
+    both, naming the config, and no mesh stage output."""
+    config = tmp_path / "ends.yaml"
+    config.write_text("experiment:\n  name: isometric\n  ends:\n    right_muscle_01:\n"
+                      "      origin: {landmark: trochanter, radius_mm: 10}\n"
+                      "      insertion: {landmark: patella, radius_mm: 10}\n")
+    out = tmp_path / "out"
+    assert main(["run", "--labels", str(LABELS), "--out", str(out), "--config",
+                 str(config)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert err.startswith(f"myomesh: error: {config}: experiment isometric: missing landmarks "
+                          f"patella, trochanter (searched ")
+    assert not (out / "stages" / "mesh" / "mesh_report.json").exists()
