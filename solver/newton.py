@@ -1,16 +1,22 @@
 """Incremental–iterative Newton–Raphson with automatic time-step cut-back and state rollback.
 
 One **increment** t → t + Δt (:func:`newton_increment`) starts from the last converged
-displacement u_n (:func:`start`). The first iterate is the jump start: the constrained dofs c at
-their new values, the free ones at u_n, whose residual is exact, so a prescribed *rigid* motion
-(the rotated forearm) leaves the stiff links and the tendons it carries unstrained. (The
-consistent predictor linearises the motion instead: its error in a 10⁸ N/mm link rotated by
-2.5° made the first correction of the elbow model 10⁴ times its residual.) If the jump inverts
-an element or a material refuses it, the first iteration is the consistent predictor, in
-which the increment Δu_c enters through the tangent, so that the whole body follows the
-prescribed motion instead of the constrained nodes alone jumping
+displacement u_n (:func:`start`). Its first iteration is the consistent tangent predictor, in
+which the increment Δu_c of the constrained dofs enters through the tangent, so that the body
+follows the prescribed motion instead of the constrained nodes alone jumping
 
     K_ff(u_n) Δu_f = R_f(u_n) − K_fc(u_n) Δu_c,    R = f_ext(t + Δt) − f_int(u; t + Δt, Δt)
+
+unless the prescribed motion moves whole bodies (no hex has both a moved and a free dof,
+:meth:`solver.system.System.moves_rigidly`, e.g. a rotated bone): then the first iterate is
+the jump start, the constrained dofs at their new values and the free ones at u_n, whose
+residual is exact, so a prescribed *rigid* motion (the rotated forearm) leaves the stiff links
+and the tendons it carries unstrained. (The consistent predictor linearises a rotation: its
+error in a 10⁸ N/mm link rotated by 2.5° made the first correction of the elbow model 10⁴
+times its residual. The jump start is wrong where one face of a body moves: on a block
+stretched by 20 % in one increment the layer next to the moved face is grossly stretched,
+Newton inverted elements there and cut back three times.) A jump start that inverts an element
+or that a material refuses falls back to the consistent predictor.
 
 (R_0 denotes the first residual, or this right-hand side; R already holds the new activation
 and loads). Then, with the constrained dofs at their new values, Newton iterates on the free dofs f
@@ -121,17 +127,18 @@ def force_scale(f_int: np.ndarray, f_ext: np.ndarray, free: np.ndarray,
 def newton_increment(assemble: Callable, solve_linear: Callable, u_prev: np.ndarray,
                      free: np.ndarray, constrained: np.ndarray, target: np.ndarray,
                      f_ext: np.ndarray, states: list, dt: float,
-                     options: SolverOptions) -> Increment:
+                     options: SolverOptions, jump: bool = True) -> Increment:
     """Solve one increment; see the module docstring.
 
     ``assemble(u (3n,), states, dt) -> (K csr (3n, 3n), f_int (3n,), trial_states,
     det_f_min list)``; ``solve_linear(K, rhs) -> x`` solves K_ff x = rhs on the free dofs
     (the driver reduces K, once per step's pattern map); ``u_prev`` (3n,) the converged u_n;
     ``free`` (f,) and ``constrained`` (c,) dof ids; ``target`` (c,) the prescribed values at
-    t + Δt; ``f_ext`` (3n,) N at t + Δt; ``states`` the committed states at t (not modified).
+    t + Δt; ``f_ext`` (3n,) N at t + Δt; ``states`` the committed states at t (not modified);
+    ``jump``: try the jump start first (the prescribed motion moves whole bodies).
     """
     u, K, f_int, trial, det, r = start(assemble, u_prev, free, constrained, target, f_ext,
-                                       states, dt)
+                                       states, dt, jump)
     r0 = float(np.linalg.norm(r))
     history = [(r0, np.nan)]
     e0 = None
@@ -177,23 +184,24 @@ def newton_increment(assemble: Callable, solve_linear: Callable, u_prev: np.ndar
 
 
 def start(assemble: Callable, u_prev: np.ndarray, free: np.ndarray, constrained: np.ndarray,
-          target: np.ndarray, f_ext: np.ndarray, states: list, dt: float) -> tuple:
+          target: np.ndarray, f_ext: np.ndarray, states: list, dt: float,
+          jump: bool) -> tuple:
     """The first iterate of an increment: ``(u (3n,), K, f_int, trial, det_f_min, r (f,))``.
 
-    The jump start (the constrained dofs at ``target``, the free ones at u_n) when it inverts
-    no element and every material accepts it: its residual is exact, so a prescribed *rigid*
-    motion (the rotated forearm) leaves the links and tendons it moves unstrained in the
-    residual. Otherwise the consistent predictor, whose right-hand side R_f(u_n) − K_fc Δu_c
-    carries the prescribed increment into the free dofs through the tangent at u_n.
+    With ``jump``, the jump start (the constrained dofs at ``target``, the free ones at u_n)
+    when it inverts no element and every material accepts it. Otherwise the consistent
+    predictor, whose right-hand side R_f(u_n) − K_fc Δu_c carries the prescribed increment
+    into the free dofs through the tangent at u_n (module docstring).
     """
-    u = u_prev.copy()  # (3n,)
-    u[constrained] = target
-    try:
-        K, f_int, trial, det = assemble(u, states, dt)
-        if not inverted(det):
-            return u, K, f_int, trial, det, (f_ext - f_int)[free]
-    except EVALUATION_ERRORS:
-        pass
+    if jump:
+        u = u_prev.copy()  # (3n,)
+        u[constrained] = target
+        try:
+            K, f_int, trial, det = assemble(u, states, dt)
+            if not inverted(det):
+                return u, K, f_int, trial, det, (f_ext - f_int)[free]
+        except EVALUATION_ERRORS:
+            pass
     u = u_prev.copy()  # (3n,)
     K, f_int, trial, det = assemble(u, states, dt)
     step_c = target - u[constrained]  # (c,)
@@ -253,6 +261,7 @@ class StepContext:
     assemble: Callable                                  # (u, states, dt, t) -> see above
     solve_linear: Callable                              # (K (3n,3n), rhs (f,)) -> x: K_ff x = rhs
     describe: Callable[[Worst], str]                    # worst element -> text
+    moves_rigidly: Callable[[np.ndarray], bool]         # moved dof ids -> jump start exact?
 
 
 def run_step(ctx: StepContext, u: np.ndarray, states: list,
@@ -272,8 +281,11 @@ def run_step(ctx: StepContext, u: np.ndarray, states: list,
             dt_try = step.t_end - t
         t_new = step.t_end if dt_try == step.t_end - t else t + dt_try
         bound = lambda uu, ss, h, tt=t_new: ctx.assemble(uu, ss, h, tt)  # noqa: E731
-        inc = newton_increment(bound, ctx.solve_linear, u, ctx.free, ctx.constrained,
-                               ctx.prescribed(t_new), ctx.external(t_new), states, dt_try, opts)
+        target = ctx.prescribed(t_new)
+        moved = ctx.constrained[target != u[ctx.constrained]]
+        inc = newton_increment(bound, ctx.solve_linear, u, ctx.free, ctx.constrained, target,
+                               ctx.external(t_new), states, dt_try, opts,
+                               jump=ctx.moves_rigidly(moved))
         on_attempt(t_new, dt_try, inc)
         if inc.converged:
             u, states, t = inc.u, inc.states, t_new

@@ -92,7 +92,25 @@ class System:
             self.blocks.append(SpringBlock(self.X, pairs, s.stiffness, anchors=s.anchors))
             self.info.append(BlockInfo(s.name, "spring", np.arange(len(pairs)), None))
         self.assembler = Assembler(self.n_nodes, self.blocks)
+        hex_dofs = [blk.dofs for blk in self.blocks if isinstance(blk, Hex8Block)]
+        self.hex_dofs = np.concatenate(hex_dofs) if hex_dofs else np.zeros((0, 24), np.int64)
         self.used_nodes = np.unique(np.concatenate([blk.dofs.ravel() // 3 for blk in self.blocks]))
+
+    def moves_rigidly(self, moved: np.ndarray, free: np.ndarray) -> bool:
+        """Whether moving the dofs ``moved`` (k,) alone, the ``free`` (f,) dofs kept, strains
+        no hex: no hex has both a moved and a free dof (the prescribed motion carries whole
+        bodies, e.g. a rotated bone, not one face of a body). Trusses and springs may straddle:
+        Newton stretches them back at once."""
+        if not len(moved) or not len(self.hex_dofs):
+            return True
+        mask = np.zeros(self.n_dofs, dtype=bool)
+        mask[moved] = True
+        touched = mask[self.hex_dofs].any(axis=1)                          # (H,)
+        if not touched.any():
+            return True
+        mask[:] = False
+        mask[free] = True
+        return not mask[self.hex_dofs[touched]].any()
 
     @property
     def n_dofs(self) -> int:

@@ -4,16 +4,14 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from myomesh.atomic import write_text
 from myomesh.errors import InputError
-from myomesh.pipelines.config import load_config, template
-from myomesh.pipelines.experiment import PHANTOM_DEFAULT
 
 NAME = "config"
 HELP = "study config helpers: 'init PATH' writes a commented template"
 
 
 def add_arguments(parser) -> None:
+    from myomesh.pipelines.experiment import PHANTOM_DEFAULT
     sub = parser.add_subparsers(dest="action", metavar="ACTION", required=True)
     init = sub.add_parser("init", help="write the commented template to PATH")
     init.add_argument("path", help="the YAML file to write (refused if it exists)")
@@ -24,6 +22,8 @@ def add_arguments(parser) -> None:
 
 
 def run(args) -> int:
+    from myomesh.atomic import write_text
+    from myomesh.pipelines.config import load_config, template
     path = Path(args.path)
     if path.exists() and not args.force:
         raise InputError("already exists (use --force to overwrite)", where=path)

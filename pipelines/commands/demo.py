@@ -4,12 +4,6 @@ from __future__ import annotations
 
 import time
 
-from rich.console import Console
-
-from myomesh.pipelines.config import load_config
-from myomesh.pipelines.context import PHANTOM
-from myomesh.pipelines.stages import run_pipeline
-
 NAME = "demo"
 HELP = ("phantom arm -> segmentation -> mesh -> elbow torque-angle experiment (the default) "
         "-> HTML report")
@@ -22,6 +16,10 @@ def add_arguments(parser) -> None:
 
 
 def run(args) -> int:
+    from rich.console import Console
+    from myomesh.pipelines.config import load_config
+    from myomesh.pipelines.context import PHANTOM
+    from myomesh.pipelines.stages import run_pipeline
     console = Console(stderr=True)
     console.rule("myomesh demo: the elbow torque-angle experiment (Stojanovic & Kojic, 3.2)")
     start = time.time()

@@ -4,7 +4,6 @@
 from __future__ import annotations
 
 from myomesh.errors import MyomeshError
-from myomesh.pipelines.experiment import DEFAULT, PHANTOM_DEFAULT, available, load_experiment
 
 NAME = "experiments"
 HELP = "list the installed experiments (the model, solve and report stages of 'run')"
@@ -15,6 +14,7 @@ def add_arguments(parser) -> None:
 
 
 def run(args) -> int:
+    from myomesh.pipelines.experiment import DEFAULT, PHANTOM_DEFAULT, available, load_experiment
     for name, value in available().items():
         default = {DEFAULT: " (default)", PHANTOM_DEFAULT: " (default for the phantom)"}.get(
             name, "")

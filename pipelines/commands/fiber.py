@@ -7,11 +7,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from rich.console import Console
-from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
-
 from myomesh.errors import InputError
-from myomesh.solver.fiber_history import load_fiber_config, run_fiber_history, write_fiber_csv
 
 NAME = "fiber"
 HELP = "1-D material-point history of the extended multi-fibre Hill law (CSV out)"
@@ -24,6 +20,9 @@ def add_arguments(parser) -> None:
 
 
 def run(args) -> int:
+    from rich.console import Console
+    from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+    from myomesh.solver.fiber_history import load_fiber_config, run_fiber_history, write_fiber_csv
     out = args.out
     if out.is_dir():
         raise InputError("is a folder; give the CSV file to write", where=out)

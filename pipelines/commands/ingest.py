@@ -8,12 +8,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
-from rich.console import Console
-
-from myomesh.imaging.imagefile import check_write_suffix
-from myomesh.imaging.io import read_labelmap, read_volume, write_volume
-
 NAME = "ingest"
 HELP = "read and check an image (NIfTI/NRRD/MHA/DICOM folder), print a summary, write NIfTI"
 
@@ -35,6 +29,10 @@ def add_arguments(parser) -> None:
 
 
 def run(args) -> int:
+    import numpy as np
+    from rich.console import Console
+    from myomesh.imaging.imagefile import check_write_suffix
+    from myomesh.imaging.io import read_labelmap, read_volume, write_volume
     check_write_suffix(args.out)
     with Console(stderr=True, quiet=args.quiet).status(f"reading {args.input}"):
         volume = read_volume(args.input, series=args.series, echo=args.echo,
@@ -54,6 +52,7 @@ def run(args) -> int:
 
 
 def summary_lines(volume) -> list[str]:
+    import numpy as np
     g = volume.geometry
     p = volume.provenance
     lines = [f"size        {' x '.join(map(str, volume.shape))} voxels",

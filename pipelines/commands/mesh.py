@@ -17,14 +17,6 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from rich.console import Console
-from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
-
-from myomesh.imaging.io import read_labelmap
-from myomesh.meshing.pipeline import mesh_from_labels, write_bundle
-from myomesh.configio import Section, load_mapping
-from myomesh.landmarks import read_landmarks, require_landmarks, selector_landmarks
-
 NAME = "mesh"
 HELP = "label map -> hex mesh with fibres, fibre-type fractions, tendon trusses and exports"
 
@@ -41,6 +33,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from rich.console import Console
+    from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
+    from myomesh.imaging.io import read_labelmap
+    from myomesh.meshing.pipeline import mesh_from_labels, write_bundle
+    from myomesh.configio import Section, load_mapping
+    from myomesh.landmarks import read_landmarks, require_landmarks, selector_landmarks
     data = load_mapping(args.config)
     landmarks = read_landmarks(args.landmarks) if args.landmarks else {}
     require_landmarks(selector_landmarks(data), landmarks,

@@ -11,15 +11,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
-import yaml
-from rich.console import Console
-
-from myomesh.imaging.dicom import write_dicom_series
-from myomesh.imaging.io import write_labelmap, write_volume
-from myomesh.imaging.phantom import make_arm_phantom
-from myomesh.imaging.segment import ARM_CT_PRESET
-from myomesh.atomic import atomic_dir, inside, write_json, write_text
 from myomesh.errors import InputError
 
 NAME = "phantom"
@@ -38,6 +29,14 @@ def add_arguments(parser) -> None:
 
 
 def run(args) -> int:
+    import numpy as np
+    import yaml
+    from rich.console import Console
+    from myomesh.imaging.dicom import write_dicom_series
+    from myomesh.imaging.io import write_labelmap, write_volume
+    from myomesh.imaging.phantom import make_arm_phantom
+    from myomesh.imaging.segment import ARM_CT_PRESET
+    from myomesh.atomic import atomic_dir, inside, write_json, write_text
     out: Path = args.out
     if out.exists() and (not out.is_dir() or (any(out.iterdir())
                                                and not (out / MARKER).is_file())):

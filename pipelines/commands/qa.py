@@ -15,7 +15,6 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from myomesh.atomic import atomic_path, write_json
 from myomesh.errors import InputError
 
 NAME = "qa"
@@ -36,6 +35,7 @@ def add_arguments(parser) -> None:
 
 
 def run(args) -> int:
+    from myomesh.atomic import write_json
     from rich.console import Console
     from rich.progress import Progress
     from rich.table import Table
@@ -91,6 +91,7 @@ def plot_histograms(quality: dict, n_hexes: int, path: Path) -> Path:
     """Histograms (offscreen, matplotlib Agg) of the :data:`PLOTTED` metrics in ``quality``
     (name -> (m,)), the Verdict acceptable range shaded green; written atomically to
     ``path`` (.png)."""
+    from myomesh.atomic import atomic_path
     import matplotlib
 
     matplotlib.use("Agg")

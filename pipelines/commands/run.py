@@ -3,16 +3,12 @@ the user's own label map, or the label map alone) to the experiment's report."""
 
 from __future__ import annotations
 
-from rich.console import Console
-
-from myomesh.pipelines.config import STAGES, load_config
-from myomesh.pipelines.stages import run_pipeline
-
 NAME = "run"
 HELP = "run the cached pipeline (ingest ... report) on an image, a DICOM folder or 'phantom'"
 
 
 def add_arguments(parser) -> None:
+    from myomesh.pipelines.config import STAGES
     parser.add_argument("input", nargs="?",
                         help="image file (NIfTI/NRRD/MHA), DICOM folder, or 'phantom'; may be "
                              "left out when --labels is given")
@@ -33,6 +29,9 @@ def add_arguments(parser) -> None:
 
 
 def run(args) -> int:
+    from rich.console import Console
+    from myomesh.pipelines.config import load_config
+    from myomesh.pipelines.stages import run_pipeline
     console = Console(stderr=True)
     cfg = load_config(args.config, source=args.input, labels=args.labels,
                       label_table=args.table)

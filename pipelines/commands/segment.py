@@ -5,14 +5,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
-from rich.console import Console
-
-from myomesh.imaging.imagefile import check_write_suffix
-from myomesh.imaging.io import read_labelmap, read_volume, write_labelmap
-from myomesh.imaging.segment import segment
-from myomesh.configio import Section
-
 NAME = "segment"
 HELP = "segment bones (threshold + split) and muscles (seeded region growing) into a label map"
 
@@ -28,6 +20,12 @@ def add_arguments(parser) -> None:
 
 
 def run(args) -> int:
+    import numpy as np
+    from rich.console import Console
+    from myomesh.imaging.imagefile import check_write_suffix
+    from myomesh.imaging.io import read_labelmap, read_volume, write_labelmap
+    from myomesh.imaging.segment import segment
+    from myomesh.configio import Section
     check_write_suffix(args.out, (".nii", ".nii.gz", ".nrrd", ".seg.nrrd", ".mha"))
     config = Section.load(args.config)
     volume = read_volume(args.input, series=args.series)

@@ -8,8 +8,6 @@ from __future__ import annotations
 from pathlib import Path
 
 from myomesh.errors import InputError
-from myomesh.solver.deck import load_deck
-from myomesh.solver.solve import solve
 
 NAME = "solve"
 HELP = "solve a finite-element deck (YAML/JSON, docs/deck.md) into a results folder"
@@ -22,6 +20,8 @@ def add_arguments(parser) -> None:
 
 
 def run(args) -> int:
+    from myomesh.solver.deck import load_deck
+    from myomesh.solver.solve import solve
     if args.out.exists() and not args.out.is_dir():
         raise InputError("exists and is not a folder", where=args.out)
     model = load_deck(args.deck)

@@ -5,9 +5,6 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-import yaml
-
-from myomesh.atomic import inside, write_text
 from myomesh.errors import InputError
 
 SNAKEFILE = Path(__file__).resolve().parents[1] / "workflow" / "Snakefile"
@@ -27,6 +24,7 @@ def add_arguments(parser) -> None:
 
 
 def run(args) -> int:
+    from myomesh.atomic import inside, write_text
     cohort = Path(args.cohort)
     if not cohort.is_dir():
         raise InputError("cohort folder not found", where=cohort)
@@ -69,6 +67,7 @@ def myomesh_executable() -> str:
 
 def workflow_yaml(cohort: Path, subjects: dict[str, str], out: Path, config: str | None) -> str:
     """The Snakemake config text (the keys pipelines/workflow/config.yaml documents)."""
+    import yaml
     body = {"results": str(out.resolve()),
             "study_config": str(Path(config).resolve()) if config else None,
             "myomesh": myomesh_executable(),
