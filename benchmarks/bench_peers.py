@@ -7,8 +7,9 @@ x = 0, y = 0, z = 0 (u_x, u_y, u_z = 0 there), the face x = 10 mm pulled to u_x 
 read: CalculiX 2.20 (Debian ``calculix-ccx``, the SPOOLES direct solver, its default
 controls: one increment of the whole step first) gets it with its material and step; myomesh
 reads the same file from its deck (``mesh: block.inp``; the ``.inp`` node sets become node
-sets) and solves the step in one increment (``dt = t_end``), cut-back allowed, with its
-production tolerances (docs/deck.md).
+sets) and solves the step in one increment (``dt = t_end``), cut-back allowed, with its default
+tolerances and linear solver (``auto``; ``--amg`` adds a run with ``linear: amg``,
+docs/deck.md).
 
 The two neo-Hookean energies differ, so each force is compared with its own closed form for
 homogeneous uniaxial stress (lateral faces free), not with the other program's:
@@ -108,7 +109,7 @@ bcs:
   - {{type: fixed, node_set: YMIN, dofs: y}}
   - {{type: fixed, node_set: ZMIN, dofs: z}}
   - {{type: displacement, node_set: XMAX, dofs: x, value: {PULL}, curve: ramp}}
-steps: [{{name: pull, t_end: 1.0, dt: 1.0, output_every: 0}}]
+steps: [{{name: pull, t_end: 1.0, dt: 1.0, output_every: 0, solver: {{linear: {LINEAR}}}}}]
 """
 
 
@@ -139,9 +140,9 @@ def run_calculix(folder: Path, n: int) -> dict:
             "closed_form_n": calculix_force(1 + PULL / SIDE)}
 
 
-def run_myomesh(folder: Path, n: int) -> dict:
+def run_myomesh(folder: Path, n: int, linear: str = "auto") -> dict:
     write_inp(folder / "block.inp", n)
-    (folder / "deck.yaml").write_text(DECK.format(E=E, NU=NU, PULL=PULL))
+    (folder / "deck.yaml").write_text(DECK.format(E=E, NU=NU, PULL=PULL, LINEAR=linear))
     exe = str(Path(sys.executable).with_name("myomesh"))
     res = timed([exe, "solve", "deck.yaml", "--out", "out", "--quiet"], folder)
     manifest = json.loads((folder / "out" / "manifest.json").read_text()) \
@@ -163,6 +164,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sizes", type=int, nargs="+", default=[10, 20, 30, 40])
     parser.add_argument("--quick", action="store_true", help="sizes 10 and 20 only")
+    parser.add_argument("--amg", action="store_true",
+                        help="also myomesh with linear: amg (the auto crossover)")
     args = parser.parse_args()
     sizes = [10, 20] if args.quick else args.sizes
     if shutil.which("ccx") is None:
@@ -170,7 +173,10 @@ def main() -> None:
     results = []
     for n in sizes:
         row = {"n": n, "hexes": n ** 3, "dofs": 3 * (n + 1) ** 3}
-        for name, runner in (("calculix", run_calculix), ("myomesh", run_myomesh)):
+        runners = [("calculix", run_calculix), ("myomesh", run_myomesh)]
+        if args.amg:
+            runners.append(("myomesh_amg", lambda f, k: run_myomesh(f, k, "amg")))
+        for name, runner in runners:
             with tempfile.TemporaryDirectory() as tmp:
                 row[name] = runner(Path(tmp), n)
             r = row[name]

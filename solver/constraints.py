@@ -18,6 +18,14 @@ so a body driven this way stays strain-free whatever θ is.
 **Per step** (:func:`step_constraints`) the model's global conditions and those of the step
 are gathered into constrained dof ids and their prescribed values u_c(t) (mm); a dof that two
 conditions constrain is an error.
+
+**Ramps.** A displacement, rotation or load without a curve is ramped over the step that
+defines it (Abaqus's and CalculiX's default in a static step): with s(t) = (t − t_0) /
+(t_1 − t_0) clipped to [0, 1] over that step's window (a global condition: the first step's),
+a displacement goes from the step's start displacement u_0 to its value,
+u(t) = u_0 (1 − s) + value · s; a rotation's angle and a load's force from 0, θ = angle · s,
+f = force · s. ``apply: step`` gives the value in full from the step's first increment; a
+curve gives value · curve(t) in absolute time. A ``fixed`` condition is u = 0 throughout.
 """
 
 from __future__ import annotations
@@ -109,27 +117,53 @@ def check_disjoint(owner: dict[int, str], dofs: np.ndarray, label: str) -> None:
                               f"which {previous} already constrains")
 
 
-def step_constraints(model, index: int, master: np.ndarray) -> tuple[np.ndarray, list]:
+def step_window(model, index: int | None) -> tuple[float, float]:
+    """(t_0, t_1) s of step ``index`` (None: a global condition, the first step)."""
+    i = 0 if index is None else index
+    return (model.steps[i - 1].t_end if i > 0 else 0.0), model.steps[i].t_end
+
+
+def factor(model, curve: str | None, ramp: bool, window: tuple[float, float]):
+    """t -> the condition's factor: its curve, else the ramp s(t) over ``window`` (module
+    docstring), else 1."""
+    if curve is not None or not ramp:
+        return model.curve(curve)
+    t0, t1 = window
+    return lambda t: min(max((t - t0) / (t1 - t0), 0.0), 1.0)
+
+
+def step_constraints(model, index: int, master: np.ndarray) -> tuple[np.ndarray, list, list]:
     """Constrained dof ids (c,) of step ``index`` of ``model`` (a :class:`solver.model.Model`:
-    its global + step conditions, on representative nodes ``master`` (n,)) and per condition a
-    function t -> its (k,) values in mm; raises
-    :class:`SolverError` (``where="bcs"``) when two conditions constrain one dof."""
+    its global + step conditions, on representative nodes ``master`` (n,)), per condition a
+    function t -> its (k,) values in mm, and per condition a function t -> the weight of the
+    step's start displacement in them (1 − s(t) for a ramped displacement of this step, else 0:
+    module docstring); raises :class:`SolverError` (``where="bcs"``) when two conditions
+    constrain one dof."""
     step = model.steps[index]
     owner: dict[int, str] = {}
-    dofs_all, values = [], []
-    for c in model.constraints + step.constraints:
+    dofs_all, values, weights = [], [], []
+    conditions = [(c, None) for c in model.constraints] + [(c, index) for c in step.constraints]
+    for c, defined in conditions:
         nodes = model.node_set(c.node_set)
         reps, first = np.unique(master[nodes], return_index=True)
         node_dofs = 3 * reps[:, None] + np.arange(3)  # (k, 3)
         label = f"the {_KIND[type(c)]} condition on {c.node_set!r}"
+        window = step_window(model, defined)
+        start = lambda t: 0.0  # noqa: E731
         if isinstance(c, RotationBC):
             dofs = node_dofs.ravel()
-            values.append(_rotation_values(model.mesh.nodes[nodes[first]], c, model.curve(c.curve)))
+            values.append(_rotation_values(model.mesh.nodes[nodes[first]], c,
+                                           factor(model, c.curve, c.ramp, window)))
+        elif isinstance(c, FixedBC):
+            dofs = node_dofs[:, list(c.dofs)].ravel()
+            values.append(lambda t, n=len(dofs): np.zeros(n))
         else:
             dofs = node_dofs[:, list(c.dofs)].ravel()
-            amount = 0.0 if isinstance(c, FixedBC) else c.value
-            curve = model.curve(c.curve if isinstance(c, DisplacementBC) else None)
-            values.append(lambda t, n=len(dofs), a=amount, g=curve: np.full(n, a * g(t)))
+            g = factor(model, c.curve, c.ramp, window)
+            values.append(lambda t, n=len(dofs), a=c.value, g=g: np.full(n, a * g(t)))
+            if c.curve is None and c.ramp and defined is not None:
+                start = lambda t, g=g: 1.0 - g(t)  # noqa: E731
+        weights.append(start)
         try:
             check_disjoint(owner, dofs, label)
         except SolverError as exc:
@@ -137,7 +171,7 @@ def step_constraints(model, index: int, master: np.ndarray) -> tuple[np.ndarray,
                               where="bcs") from None
         dofs_all.append(dofs)
     constrained = np.concatenate(dofs_all) if dofs_all else np.zeros(0, np.int64)
-    return constrained, values
+    return constrained, values, weights
 
 
 _KIND = {FixedBC: "fixed", DisplacementBC: "displacement", RotationBC: "rotation"}

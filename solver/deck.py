@@ -27,6 +27,7 @@ from myomesh.solver.model import Model
 VERSION = 1
 BC_TYPES = ("fixed", "displacement", "rotation")
 LOAD_TYPES = ("force",)
+APPLY = ("ramp", "step")
 JOINT_TYPES = ("shared_nodes", "hinge")
 SPRING_TYPES = ("node_node", "ground")
 
@@ -245,15 +246,18 @@ def _read_conditions(model: Model, sec: Section, step: int | None) -> None:
             _model_call(bc, model.fix, node_set, bc.raw("dofs", "xyz"), step=step)
         elif btype == "displacement":
             _model_call(bc, model.prescribe, node_set, bc.raw("dofs"), bc.number("value"),
-                        bc.string("curve", None), step=step)
+                        bc.string("curve", None), step=step,
+                        apply=bc.string("apply", "ramp", choices=APPLY))
         else:
             _model_call(bc, model.rotate, node_set, bc.raw("point"), bc.raw("axis"),
-                        bc.number("angle"), bc.string("curve", None), step=step)
+                        bc.number("angle"), bc.string("curve", None), step=step,
+                        apply=bc.string("apply", "ramp", choices=APPLY))
         bc.done()
     for load in _list(sec, "loads"):
         load.string("type", choices=LOAD_TYPES)
         _model_call(load, model.load, load.string("node_set"), load.raw("force"),
-                    load.string("curve", None), step=step)
+                    load.string("curve", None), step=step,
+                    apply=load.string("apply", "ramp", choices=APPLY))
         load.done()
 
 

@@ -34,32 +34,38 @@ class FixedBC:
 
 @dataclass
 class DisplacementBC:
-    """u_dof = value · curve(t) mm on each node of the set."""
+    """u_dof = value · curve(t) mm on each node of the set; without a curve, ramped over the
+    step that defines it when ``ramp`` (solver/constraints.py), else in full."""
 
     node_set: str
     dofs: tuple[int, ...]
     value: float
     curve: str | None
+    ramp: bool = True
 
 
 @dataclass
 class RotationBC:
-    """u = R(θ)(X − p) + p − X with θ = angle · curve(t), angle in degrees."""
+    """u = R(θ)(X − p) + p − X with θ = angle · curve(t), angle in degrees; without a curve,
+    θ ramped over the step that defines it when ``ramp``, else in full."""
 
     node_set: str
     point: np.ndarray               # (3,) mm
     axis: np.ndarray                # (3,) unit
     angle: float                    # degrees
     curve: str | None
+    ramp: bool = True
 
 
 @dataclass
 class NodalLoad:
-    """Force value · curve(t) N on each node of the set (dead load)."""
+    """Force value · curve(t) N on each node of the set (dead load); without a curve, ramped
+    over the step that defines it when ``ramp``, else in full."""
 
     node_set: str
     force: np.ndarray               # (3,) N per node
     curve: str | None
+    ramp: bool = True
 
 
 @dataclass

@@ -173,14 +173,16 @@ def solve_amg(K: sp.spmatrix, rhs: np.ndarray, B: np.ndarray | None, *, rtol: fl
 
 def solve_linear(K: sp.spmatrix, rhs: np.ndarray, *, method: str = "auto",
                  coords: np.ndarray | None = None, free_dofs: np.ndarray | None = None,
-                 rtol: float = 1e-10, amg=None) -> np.ndarray:
+                 rtol: float = 1e-10, amg=None, log=None) -> np.ndarray:
     """Solve the reduced system ``K x = rhs`` (see the module docstring for the methods).
 
     ``K`` (f,f) sparse, ``rhs`` (f,); ``coords`` (n,3) mm node coordinates and ``free_dofs``
     (f,) global dof ids of the rows (default: all 3n dofs in order) give AMG its rigid-body
     modes; without ``coords`` AMG falls back to pyamg's constant near-null vector (slow for
     elasticity). ``amg``: a :class:`solver.amg.ReusableAMG` built for these rows (its own
-    ``B``), reused across calls; ``coords``/``free_dofs`` are then not needed. Returns ``x`` (f,).
+    ``B``), reused across calls; ``coords``/``free_dofs`` are then not needed. An AMG solve
+    that breaks down (``amg`` or ``auto``) is redone by ``direct``, and ``log(line)`` (when
+    given) gets one line saying so. Returns ``x`` (f,).
     """
     n = K.shape[0]
     if K.shape != (n, n) or np.shape(rhs) != (n,):
@@ -196,7 +198,7 @@ def solve_linear(K: sp.spmatrix, rhs: np.ndarray, *, method: str = "auto",
         B = rigid_body_modes(np.asarray(coords, dtype=np.float64), dofs)
     try:
         return solve_amg(K, rhs, B, rtol=rtol, amg=amg)
-    except SolverError:
-        if method == "amg":
-            raise
+    except SolverError as exc:
+        if log is not None:
+            log(f"linear solve: {exc.message}; solved directly instead")
         return solve_direct(K, rhs)

@@ -180,27 +180,35 @@ class Model:
         self._target(step)[0].append(FixedBC(node_set, _dof_ids(dofs)))
 
     def prescribe(self, node_set: str, dofs: str, value: float, curve: str | None = None,
-                  step: int | None = None) -> None:
-        """Displacement ``value`` mm × curve(t) on the components ``dofs`` (e.g. "z", "xy")."""
+                  step: int | None = None, apply: str = "ramp") -> None:
+        """Displacement ``value`` mm × curve(t) on the components ``dofs`` (e.g. "z", "xy");
+        without a curve, ``apply`` ``ramp`` (over the step that defines it, from the
+        displacement at its start) or ``step`` (in full from its first increment)."""
         self.node_set(node_set)
         self.curve(curve)
         self._target(step)[0].append(DisplacementBC(node_set, _dof_ids(dofs), float(value),
-                                                    curve))
+                                                    curve, _ramp(apply, curve)))
 
     def rotate(self, node_set: str, point: Sequence[float], axis: Sequence[float],
-               angle: float, curve: str | None = None, step: int | None = None) -> None:
-        """Rotate the set rigidly about the axis (point mm, direction) by angle° × curve(t)."""
+               angle: float, curve: str | None = None, step: int | None = None,
+               apply: str = "ramp") -> None:
+        """Rotate the set rigidly about the axis (point mm, direction) by angle° × curve(t);
+        without a curve, the angle ramped from 0 over the step that defines it (``apply``
+        ``ramp``) or in full (``step``)."""
         self.node_set(node_set)
         self.curve(curve)
         self._target(step)[0].append(RotationBC(node_set, _vector(point, "point"),
-                                                _unit(axis, "axis"), float(angle), curve))
+                                                _unit(axis, "axis"), float(angle), curve,
+                                                _ramp(apply, curve)))
 
     def load(self, node_set: str, force: Sequence[float], curve: str | None = None,
-             step: int | None = None) -> None:
-        """Dead force (3,) N × curve(t) on every node of the set."""
+             step: int | None = None, apply: str = "ramp") -> None:
+        """Dead force (3,) N × curve(t) on every node of the set; without a curve, ramped from
+        0 over the step that defines it (``apply`` ``ramp``) or in full (``step``)."""
         self.node_set(node_set)
         self.curve(curve)
-        self._target(step)[1].append(NodalLoad(node_set, _vector(force, "force"), curve))
+        self._target(step)[1].append(NodalLoad(node_set, _vector(force, "force"), curve,
+                                               _ramp(apply, curve)))
 
     def add_springs(self, name: str, pairs: np.ndarray, stiffness: float) -> None:
         """Node–node axial springs between ``pairs`` (E, 2) node ids, ``stiffness`` N/mm each."""
@@ -389,6 +397,16 @@ class Model:
     def _check_nodes(self, ids: np.ndarray, key: str) -> None:
         if ids.size and (ids.min() < 0 or ids.max() >= self.mesh.n_nodes):
             raise SolverError(f"node ids must lie in 0..{self.mesh.n_nodes - 1}", where=key)
+
+
+def _ramp(apply: str, curve: str | None) -> bool:
+    """Whether a condition without a curve is ramped over its step (``apply``)."""
+    if apply not in ("ramp", "step"):
+        raise SolverError(f"apply must be ramp or step, found {apply!r}", where="apply")
+    if curve is not None and apply != "ramp":
+        raise SolverError("apply: step is for a condition without a curve (the curve sets "
+                          "how it is applied)", where="apply")
+    return apply == "ramp"
 
 
 def _dof_ids(dofs: str) -> tuple[int, ...]:

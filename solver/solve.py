@@ -110,6 +110,7 @@ def solve(model: Model, out_dir: str | os.PathLike, progress: bool = True) -> Re
         with bar, np.errstate(over="ignore", invalid="ignore", divide="ignore"):
             for index, step in enumerate(model.steps):
                 cond = system.conditions(index)
+                cond.begin(u)
 
                 # One AMG hierarchy for all consecutive steps with the same free dofs (and so
                 # the same pattern and rigid-body modes): only the first Newton iteration of
@@ -122,7 +123,7 @@ def solve(model: Model, out_dir: str | os.PathLike, progress: bool = True) -> Re
                 reduce = system.assembler.reduction(cond.dofmap.free)  # K -> K[free][:, free]
 
                 def linear(K, rhs, method=step.options.linear, amg=amg, reduce=reduce):
-                    return solve_linear(reduce(K), rhs, method=method, amg=amg)
+                    return solve_linear(reduce(K), rhs, method=method, amg=amg, log=writer.log)
 
                 counter = {"n": 0}
 

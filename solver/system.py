@@ -19,7 +19,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from myomesh.errors import SolverError
-from myomesh.solver.constraints import DofMap, merge_groups, step_constraints
+from myomesh.solver.constraints import DofMap, factor, merge_groups, step_constraints, \
+    step_window
 from myomesh.solver.model import Model
 from myomesh.solver.newton import Worst
 
@@ -41,12 +42,25 @@ class StepConditions:
     dofmap: DofMap
     constrained: np.ndarray                 # (c,) dof ids in evaluation order
     values: list                            # per constraint: t -> (k,) values
-    loads: list                             # (dofs (k, 3), force (3,), curve)
+    weights: list                           # per constraint: t -> weight of the start value
+    loads: list                             # (dofs (k, 3), force (3,), factor t -> scalar)
+    start: np.ndarray | None = None         # (c,) mm: u on ``constrained`` at the step start
+
+    def begin(self, u: np.ndarray) -> None:
+        """Record the displacement ``u`` (3n,) at the step start (a ramped displacement of
+        the step starts from it)."""
+        self.start = u[self.constrained].copy()
 
     def prescribed(self, t: float) -> np.ndarray:
         """Prescribed values (c,) mm on ``constrained`` at time t."""
-        parts = [f(t) for f in self.values]
-        return np.concatenate(parts) if parts else np.zeros(0)
+        if not self.values:
+            return np.zeros(0)
+        out = np.concatenate([f(t) for f in self.values])
+        if self.start is not None:
+            w = np.concatenate([np.full(len(f(t)), g(t)) for f, g in
+                                zip(self.values, self.weights)])
+            out += w * self.start
+        return out
 
     def external(self, n_dofs: int, t: float) -> np.ndarray:
         """External nodal force (3n,) N at time t."""
@@ -135,13 +149,15 @@ class System:
         """Constraints (global + step ``index``) and loads of a step."""
         model = self.model
         step = model.steps[index]
-        constrained, values = step_constraints(model, index, self.master)
+        constrained, values, weights = step_constraints(model, index, self.master)
         loads = [(3 * self.master[model.node_set(ld.node_set)][:, None] + np.arange(3), ld.force,
-                  model.curve(ld.curve)) for ld in model.loads + step.loads]
+                  factor(model, ld.curve, ld.ramp, step_window(model, defined)))
+                 for ld, defined in [(ld, None) for ld in model.loads]
+                 + [(ld, index) for ld in step.loads]]
         dofmap = DofMap.build(self.n_nodes, self.master, self.used_nodes, constrained)
         if dofmap.free.size == 0:
             raise SolverError(f"step {index + 1} ({step.name!r}) has no free degree of freedom")
-        return StepConditions(dofmap, constrained, values, loads)
+        return StepConditions(dofmap, constrained, values, weights, loads)
 
     def reaction(self, node_set: str, u: np.ndarray, f_int: np.ndarray,
                  f_ext: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -100,3 +100,60 @@ def test_direct_solve_names_the_singular_dof():
     X, K = elastic_system((2, 2, 2))
     with pytest.raises(SolverError, match=r"singular: elimination leaves row \d+ with"):
         linalg.solve_direct(K, np.ones(K.shape[0]))
+
+
+def symmetry_planes_system():
+    """The distorted block held only by symmetry planes (u_x = 0 on x = 0, u_y = 0 on y = 0,
+    u_z = 0 on z = 0): SPD, with nodes whose dofs are partly free, so the reduced rows no
+    longer come in node triples."""
+    X, K = elastic_system((6, 5, 4))
+    fixed = np.concatenate([3 * np.flatnonzero(X[:, d] < 1e-9) + d for d in range(3)])
+    free = np.setdiff1d(np.arange(3 * len(X)), fixed)
+    return X, K[free][:, free].tocsr(), free
+
+
+@pytest.mark.parametrize("method", ["direct", "amg"])
+def test_partly_constrained_spd_systems_solve(method):
+    X, K_ff, free = symmetry_planes_system()
+    assert not all(np.isin(free // 3 * 3 + c, free).all() for c in range(3))  # partial nodes
+    rhs = np.random.default_rng(4).standard_normal(len(free))
+    log = []
+    x = linalg.solve_linear(K_ff, rhs, method=method, coords=X, free_dofs=free,
+                            log=log.append)
+    exact = np.linalg.solve(K_ff.toarray(), rhs)
+    # AMG-CG to relative residual 1e-10 with cond ~1e3: error < 1e-6 (as above)
+    assert np.abs(x - exact).max() < 1e-6 * np.abs(exact).max()
+    assert log == []                                     # AMG converged: nothing to say
+
+
+def test_an_amg_breakdown_is_solved_directly_with_one_log_line():
+    """An indefinite tangent (shifted to mid-spectrum): CG breaks down; the solve is redone
+    directly (PARDISO's Cholesky refuses it, SuperLU solves it) and the log says so once."""
+    import scipy.sparse as sp
+    import scipy.sparse.linalg as spla
+
+    X, K_ff, free = symmetry_planes_system()
+    shift = 0.5 * spla.eigsh(K_ff, k=1, return_eigenvectors=False)[0]
+    K = (K_ff - shift * sp.identity(len(free))).tocsr()
+    rhs = np.ones(len(free))
+    log = []
+    x = linalg.solve_linear(K, rhs, method="amg", coords=X, free_dofs=free, log=log.append)
+    assert np.linalg.norm(K @ x - rhs) <= 1e-8 * np.linalg.norm(rhs) * np.linalg.cond(K.toarray())
+    assert len(log) == 1 and "solved directly instead" in log[0]
+
+
+@pytest.mark.skipif(not linalg.pardiso_available(), reason="PARDISO (pypardiso) not installed")
+def test_pardiso_and_superlu_agree_and_a_singular_system_still_names_its_dof():
+    """PARDISO's Cholesky is the direct solver where installed; it agrees with SuperLU to the
+    forward-error bound, and a singular tangent (no constraint at all) still ends in
+    SuperLU's diagnosis, not in PARDISO's ~1e15-sized 'solution'."""
+    X, K_ff, free = symmetry_planes_system()
+    rhs = np.random.default_rng(6).standard_normal(len(free))
+    cond = np.linalg.cond(K_ff.toarray())
+    a, b = linalg._pardiso(K_ff, rhs), linalg._superlu(K_ff, rhs)
+    assert a is not None
+    assert np.abs(a - b).max() <= 10 * cond * np.finfo(float).eps * np.abs(b).max()
+    X, K = elastic_system((2, 2, 2))
+    assert linalg._pardiso(K.tocsr(), np.ones(K.shape[0])) is None
+    with pytest.raises(SolverError, match=r"singular: elimination leaves row \d+ with"):
+        linalg.solve_direct(K, np.ones(K.shape[0]))
