@@ -39,6 +39,7 @@ from myomesh.meshing.hexbasis import centroid_gradients, gauss_gradients
 from myomesh.meshing.hexfaces import face_neighbour_pairs, hex_centroids, hex_volumes, node_components
 from myomesh.errors import MeshingError
 from myomesh.mesh import Mesh
+from myomesh.seeded import global_seed
 
 RESIDUAL_TOL = 1e-10
 CHUNK = 65536        # elements per assembly chunk: ~100 MB of temporaries
@@ -117,7 +118,8 @@ def laplace_fibres(mesh: Mesh, hex_ids: np.ndarray, origin_nodes: np.ndarray,
     rhs = -(k[free][:, fixed] @ u[fixed])                            # (n_free,)
     residuals: list[float] = []
     if free.any():
-        solver = pyamg.smoothed_aggregation_solver(k_ff, symmetry="symmetric")
+        with global_seed():      # pyamg draws its spectral-radius start vector at random
+            solver = pyamg.smoothed_aggregation_solver(k_ff, symmetry="symmetric")
         u[free] = solver.solve(rhs, tol=RESIDUAL_TOL * 1e-2, accel="cg", maxiter=500,
                                residuals=residuals)
     scale = max(np.linalg.norm(rhs), 1e-300)

@@ -13,6 +13,7 @@ Every file the program writes must stay inside the output folder the user named:
 from __future__ import annotations
 
 import json
+import math
 import os
 import shutil
 import tempfile
@@ -83,14 +84,26 @@ def write_text(final: str | os.PathLike, text: str) -> Path:
 
 
 def write_json(final: str | os.PathLike, data: Any) -> Path:
-    """Write ``data`` as indented JSON to ``final`` atomically and return the path."""
-    return write_text(final, json.dumps(data, indent=2, sort_keys=False, default=_jsonable) + "\n")
+    """Write ``data`` as indented JSON to ``final`` atomically and return the path. NumPy
+    values become lists and numbers, paths strings, and a NaN or infinite number ``null``:
+    JSON has no such numbers (Python's ``NaN``/``Infinity`` are not JSON, and other readers
+    refuse them)."""
+    text = json.dumps(_plain(data), indent=2, sort_keys=False, allow_nan=False)
+    return write_text(final, text + "\n")
 
 
-def _jsonable(obj: Any) -> Any:
-    """JSON fallback for numpy scalars/arrays and paths."""
+def _plain(obj: Any) -> Any:
+    """``obj`` with NumPy values and paths converted and non-finite floats as None."""
+    if isinstance(obj, dict):
+        return {k: _plain(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_plain(v) for v in obj]
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, (str, int, bool)) or obj is None:
+        return obj
     if hasattr(obj, "tolist"):
-        return obj.tolist()
+        return _plain(obj.tolist())
     if isinstance(obj, os.PathLike):
         return os.fspath(obj)
     raise TypeError(f"not JSON serialisable: {type(obj).__name__}")

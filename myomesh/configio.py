@@ -20,6 +20,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 from pathlib import Path
 from typing import Any
 
@@ -30,18 +31,78 @@ from myomesh.errors import ConfigError
 _MISSING = object()
 
 
+# A document may hold at most this many nodes once its aliases are expanded: anchors that
+# refer to anchors ("billion laughs") expand exponentially in whatever walks the result.
+MAX_EXPANDED_NODES = 100_000
+# YAML 1.2 floats that PyYAML's YAML 1.1 rule reads as strings: 1e-9, 1E5, 2.5e3 (no dot or
+# no sign in the exponent).
+_FLOAT_12 = re.compile(r"^[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?[eE][-+]?[0-9]+$")
+
+
 class _UniqueKeyLoader(yaml.SafeLoader):
-    """``yaml.SafeLoader`` that refuses a key given twice in one mapping (PyYAML keeps the last)."""
+    """``yaml.SafeLoader`` that refuses a key given twice in one mapping (PyYAML keeps the
+    last), a key that is not a plain scalar (``? [a, b] : 1``), a recursive alias and a
+    document whose aliases expand past :data:`MAX_EXPANDED_NODES` nodes, and reads YAML 1.2
+    floats such as ``1e-9`` as numbers."""
+
+    yaml_implicit_resolvers = {k: list(v) for k, v in
+                               yaml.SafeLoader.yaml_implicit_resolvers.items()}
+
+    def construct_document(self, node):
+        _check_expansion(node)
+        return super().construct_document(node)
 
     def construct_mapping(self, node, deep=False):
         seen = set()
         for key_node, _ in node.value:
+            if not isinstance(key_node, yaml.ScalarNode):
+                raise yaml.constructor.ConstructorError(
+                    None, None, "a mapping key must be a plain name or number, found a "
+                    f"{key_node.id}", key_node.start_mark)
             key = self.construct_object(key_node, deep=deep)
             if key in seen:
                 raise yaml.constructor.ConstructorError(
                     None, None, f"duplicate key {key!r}", key_node.start_mark)
             seen.add(key)
         return super().construct_mapping(node, deep)
+
+
+_UniqueKeyLoader.add_implicit_resolver("tag:yaml.org,2002:float", _FLOAT_12,
+                                       list("-+0123456789"))
+
+
+def _check_expansion(root) -> None:
+    """Raise a YAML error for a recursive alias, or for more than MAX_EXPANDED_NODES nodes
+    with every alias expanded (counted once per distinct node, so in linear time)."""
+    size: dict[int, int] = {}
+    stack = [(root, False)]
+    open_nodes: set[int] = set()
+    while stack:
+        node, children_done = stack.pop()
+        key = id(node)
+        if children_done:
+            items = node.value if isinstance(node, yaml.SequenceNode) else \
+                [n for pair in node.value for n in pair]
+            size[key] = 1 + sum(size[id(n)] for n in items)
+            open_nodes.discard(key)
+            if size[key] > MAX_EXPANDED_NODES:
+                raise yaml.constructor.ConstructorError(
+                    None, None, f"the document expands to more than {MAX_EXPANDED_NODES:,} "
+                    "nodes through its aliases (&anchor / *alias)", node.start_mark)
+            continue
+        if key in size:
+            continue
+        if key in open_nodes:
+            raise yaml.constructor.ConstructorError(
+                None, None, "a recursive alias (an anchor used inside itself)", node.start_mark)
+        if isinstance(node, yaml.ScalarNode):
+            size[key] = 1
+            continue
+        open_nodes.add(key)
+        stack.append((node, True))
+        items = node.value if isinstance(node, yaml.SequenceNode) else \
+            [n for pair in node.value for n in pair]
+        stack.extend((n, False) for n in items if id(n) not in size)
 
 
 def _reject_duplicate_json_keys(pairs: list) -> dict:
@@ -74,6 +135,8 @@ def load_mapping(path: str | os.PathLike) -> dict:
         raise ConfigError(f"malformed JSON at line {exc.lineno}: {exc.msg}", where=path) from None
     except ValueError as exc:  # duplicate JSON key
         raise ConfigError(f"malformed JSON: {exc}", where=path) from None
+    except RecursionError:
+        raise ConfigError("nested too deeply", where=path) from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         line = f" at line {mark.line + 1}" if mark is not None else ""

@@ -37,6 +37,7 @@ import scipy.sparse as sp
 from numba import njit
 
 from myomesh.errors import SolverError
+from myomesh.seeded import global_seed
 
 SA_OPTIONS = {"symmetry": "symmetric", "strength": ("symmetric", {"theta": 0.0}),
               "max_coarse": 500, "improve_candidates": None,
@@ -106,7 +107,8 @@ def build_hierarchy(K: sp.spmatrix, B: np.ndarray | None):
     from pyamg.relaxation.smoothing import change_smoothers
 
     K = sp.csr_matrix(K)
-    ml = pyamg.smoothed_aggregation_solver(node_blocked(K), B=B, **SA_OPTIONS)
+    with global_seed():          # pyamg draws its spectral-radius start vector at random
+        ml = pyamg.smoothed_aggregation_solver(node_blocked(K), B=B, **SA_OPTIONS)
     ml.levels[0].A = K
     change_smoothers(ml, SA_OPTIONS["presmoother"], SA_OPTIONS["postsmoother"])
     coarse = ml.levels[-1].A

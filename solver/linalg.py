@@ -46,6 +46,7 @@ solution:
 from __future__ import annotations
 
 import functools
+import os
 
 import numpy as np
 import scipy.sparse as sp
@@ -80,6 +81,10 @@ def rigid_body_modes(coords: np.ndarray, free_dofs: np.ndarray) -> np.ndarray:
 def _pardiso_solver():
     """One PARDISO handle for the process (finding MKL's library costs ~0.4 s), or None when
     ``pypardiso`` cannot be loaded here."""
+    # MKL's OpenMP threads spin for 200 ms after each factorisation by default, taking the
+    # cores from the numba kernels of the next assembly (the elbow demo's solve ran 3x slower);
+    # with a block time of 0 they sleep at once. Read when MKL loads, so set before importing.
+    os.environ.setdefault("KMP_BLOCKTIME", "0")
     try:
         import pypardiso
         return pypardiso.PyPardisoSolver(mtype=2)        # real symmetric positive definite

@@ -34,3 +34,20 @@ def test_written_files_get_ordinary_permissions(tmp_path):
     os.umask(umask)
     final = write_text(tmp_path / "shared.txt", "x")
     assert final.stat().st_mode & 0o777 == 0o666 & ~umask
+
+
+def test_json_has_no_bare_nan_or_infinity(tmp_path):
+    """NaN and infinities (e.g. the quality of a degenerate hex in qa.json) are written as
+    null: Python's NaN/Infinity tokens are not JSON."""
+    import json
+
+    import numpy as np
+
+    from myomesh.atomic import write_json
+    path = write_json(tmp_path / "q.json", {"min": float("nan"), "max": np.inf,
+                                            "values": np.array([1.0, -np.inf, 2.0]),
+                                            "n": np.int64(3), "ok": 0.5})
+    text = path.read_text()
+    assert "NaN" not in text and "Infinity" not in text
+    assert json.loads(text) == {"min": None, "max": None, "values": [1.0, None, 2.0], "n": 3,
+                                "ok": 0.5}
