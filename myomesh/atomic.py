@@ -109,6 +109,16 @@ def _plain(obj: Any) -> Any:
     raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
 
 
+def output_folder(path: str | os.PathLike) -> Path:
+    """``path`` as the output folder a command will write: an :class:`InputError` naming it,
+    before any work, when it exists and is not a folder."""
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise InputError("exists and is not a folder (give a folder for the output)",
+                         where=path)
+    return path
+
+
 def inside(out_dir: str | os.PathLike, name: str | os.PathLike) -> Path:
     """Return ``out_dir / name`` after checking that it stays inside ``out_dir``.
 

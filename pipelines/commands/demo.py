@@ -20,6 +20,8 @@ def run(args) -> int:
     from myomesh.pipelines.config import load_config
     from myomesh.pipelines.context import PHANTOM
     from myomesh.pipelines.stages import run_pipeline
+    from myomesh.atomic import output_folder
+    output_folder(args.out)
     console = Console(stderr=True)
     console.rule("myomesh demo: the elbow torque-angle experiment (Stojanovic & Kojic, 3.2)")
     start = time.time()

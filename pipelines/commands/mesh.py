@@ -39,6 +39,8 @@ def run(args: argparse.Namespace) -> int:
     from myomesh.meshing.pipeline import mesh_from_labels, write_bundle
     from myomesh.configio import Section, load_mapping
     from myomesh.landmarks import read_landmarks, require_landmarks, selector_landmarks
+    from myomesh.atomic import output_folder
+    output_folder(args.out)
     data = load_mapping(args.config)
     landmarks = read_landmarks(args.landmarks) if args.landmarks else {}
     require_landmarks(selector_landmarks(data), landmarks,

@@ -32,6 +32,8 @@ def run(args) -> int:
     from rich.console import Console
     from myomesh.pipelines.config import load_config
     from myomesh.pipelines.stages import run_pipeline
+    from myomesh.atomic import output_folder
+    output_folder(args.out)
     console = Console(stderr=True)
     cfg = load_config(args.config, source=args.input, labels=args.labels,
                       label_table=args.table)

@@ -7,7 +7,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from myomesh.errors import InputError
 
 NAME = "solve"
 HELP = "solve a finite-element deck (YAML/JSON, docs/deck.md) into a results folder"
@@ -20,10 +19,10 @@ def add_arguments(parser) -> None:
 
 
 def run(args) -> int:
+    from myomesh.atomic import output_folder
     from myomesh.solver.deck import load_deck
     from myomesh.solver.solve import solve
-    if args.out.exists() and not args.out.is_dir():
-        raise InputError("exists and is not a folder", where=args.out)
+    output_folder(args.out)
     model = load_deck(args.deck)
     result = solve(model, args.out, progress=not args.quiet)
     if not args.quiet:
