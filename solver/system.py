@@ -55,11 +55,11 @@ class StepConditions:
         """Prescribed values (c,) mm on ``constrained`` at time t."""
         if not self.values:
             return np.zeros(0)
-        out = np.concatenate([f(t) for f in self.values])
+        parts = [f(t) for f in self.values]
+        out = np.concatenate(parts)
         if self.start is not None:
-            w = np.concatenate([np.full(len(f(t)), g(t)) for f, g in
-                                zip(self.values, self.weights)])
-            out += w * self.start
+            out += np.concatenate([np.full(len(p), g(t)) for p, g in
+                                   zip(parts, self.weights)]) * self.start
         return out
 
     def external(self, n_dofs: int, t: float) -> np.ndarray:
