@@ -292,7 +292,7 @@ class HillMuscleSolid(HillMaterial):
         """S (P,3,3) at the converged state (no Hill update)."""
         a0 = reference_fibre(self.name, ctx)                               # (P,3)
         lam_f = fibre_stretch(F, a0)                                       # (P,)
-        S, _ = matrix_response(F, a0, self.mu, self.bulk)                  # (P,3,3)
+        S, _ = matrix_response(F, a0, self.mu, self.bulk, tangent=False)    # (P,3,3)
         P = self._fibre_stress(lam_f, self.lam0(ctx, len(lam_f)),
                                self.series_sum(state, ctx))[0]             # (P,)
         add_fibre_stress(S, None, a0, lam_f, P)

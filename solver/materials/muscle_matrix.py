@@ -33,8 +33,20 @@ the active force in compression). In the rewritten form used below
 
     S = 2 dW/dC,   D = 4 d2W/dC dC     (second Piola-Kirchhoff stress and dS/dE, MPa)
 
-with the invariant derivatives written out in :func:`matrix_response`; ``I(C^-1)`` is the
-symmetric tensor ``d C^-1 / dC = -1/2 (Ci_IK Ci_JL + Ci_IL Ci_JK)`` taken with a minus sign.
+with ``Ci = C^-1``, ``A = a0 (x) a0``, ``b = C a0`` and the derivatives (``dX = dX/dC``)::
+
+    dI5 = a0 (x) b + b (x) a0,      dg = I - 2 A + dI5 / I4 - (I5 / I4^2) A,
+    dj = -(j/3) Ci,                 dh = h m,   m = Ci/6 - A / (2 I4),
+    dW = mu/2 (j dg + g dj) - mu dh + K/4 ln(I3) Ci
+
+    d2I5_IJKL = 1/4 (T_IJKL + T_JIKL + T_IJLK + T_JILK),   T_IJKL = a_I d_JK a_L + a_K d_LI a_J
+    d2g = d2I5 / I4 - (dI5 (x) A + A (x) dI5) / I4^2 + 2 I5 / I4^3 A (x) A
+    d2j = j/9 Ci (x) Ci + j/3 X,     d2h = h (m (x) m - X/6 + A (x) A / (2 I4^2))
+    d2W = mu/2 (j d2g + dg (x) dj + dj (x) dg + g d2j) - mu d2h + K/4 (Ci (x) Ci - ln(I3) X)
+
+where ``X_IJKL = 1/2 (Ci_IK Ci_JL + Ci_IL Ci_JK)`` is ``-d C^-1 / dC``. The kernels
+(:func:`_matrix_stress`, :func:`_matrix_tangent`, compiled with numba) evaluate these entry by
+entry, point by point.
 
 A nominal fibre stress ``P(lam_f)`` (MPa per reference area, ``lam_f = sqrt(a0.C.a0)``) along
 ``a0`` adds (:func:`add_fibre_stress`; the solids ``hill_muscle`` and ``tendon_solid`` use it)::
@@ -45,61 +57,137 @@ A nominal fibre stress ``P(lam_f)`` (MPa per reference area, ``lam_f = sqrt(a0.C
 from __future__ import annotations
 
 import numpy as np
+from numba import njit, prange
 
 from myomesh.errors import SolverError
+from myomesh.solver.kinematics import inv3
 
 
-def _sym_product(X: np.ndarray) -> np.ndarray:
-    """``1/2 (X_IK X_JL + X_IL X_JK)`` (P,3,3,3,3) for symmetric ``X`` (P,3,3)."""
-    return 0.5 * (np.einsum("pIK,pJL->pIJKL", X, X) + np.einsum("pIL,pJK->pIJKL", X, X))
+_BLOCK = 256  # points per scratch-buffer set inside the kernels
 
 
-def matrix_response(F: np.ndarray, a0: np.ndarray, mu: float,
-                    bulk: float) -> tuple[np.ndarray, np.ndarray]:
-    """``S`` (P,3,3) and ``D`` (P,3,3,3,3) MPa of the matrix energy ``W`` (module docstring).
+@njit(cache=True, fastmath=False, inline="always")
+def _first_derivatives(F, a0, mu, bulk, C, Ci, A, dg, dj, m, dW):
+    """One point: ``C``, ``Ci = C^-1``, ``A = a0 (x) a0``, ``dg``, ``dj``, ``m`` and ``dW = dW/dC``
+    (3,3) each, written in place, from ``F`` (3,3) and ``a0`` (3,) (module docstring).
+    Returns the scalars (I4, I5, j, g, h, ln I3) the second derivatives need."""
+    for I in range(3):
+        for J in range(3):
+            c = 0.0
+            for i in range(3):
+                c += F[i, I] * F[i, J]
+            C[I, J] = c
+    I3 = inv3(C, Ci)
+    I1 = C[0, 0] + C[1, 1] + C[2, 2]
+    b0 = C[0, 0] * a0[0] + C[0, 1] * a0[1] + C[0, 2] * a0[2]               # b = C a0
+    b1 = C[1, 0] * a0[0] + C[1, 1] * a0[1] + C[1, 2] * a0[2]
+    b2 = C[2, 0] * a0[0] + C[2, 1] * a0[1] + C[2, 2] * a0[2]
+    I4 = a0[0] * b0 + a0[1] * b1 + a0[2] * b2
+    I5 = b0 * b0 + b1 * b1 + b2 * b2
+    b = (b0, b1, b2)
+    j = I3 ** (-1.0 / 3.0)
+    g = I1 - 2.0 * I4 + I5 / I4
+    h = I3 ** (1.0 / 6.0) / np.sqrt(I4)
+    ln_i3 = np.log(I3)
+    for I in range(3):
+        for J in range(3):
+            A[I, J] = a0[I] * a0[J]
+            dI5 = a0[I] * b[J] + b[I] * a0[J]
+            dg[I, J] = (1.0 if I == J else 0.0) - 2.0 * A[I, J] + dI5 / I4 \
+                - I5 / I4 ** 2 * A[I, J]
+            dj[I, J] = -j / 3.0 * Ci[I, J]
+            m[I, J] = Ci[I, J] / 6.0 - A[I, J] / (2.0 * I4)
+            dW[I, J] = 0.5 * mu * (j * dg[I, J] + g * dj[I, J]) - mu * h * m[I, J] \
+                + bulk * ln_i3 / 4.0 * Ci[I, J]
+    return I4, I5, j, g, h, ln_i3
+
+
+@njit(cache=True, fastmath=False, parallel=True)
+def _matrix_stress(F, a0, mu, bulk, S):
+    """``S`` (P,3,3) = 2 dW/dC from ``F`` (P,3,3), ``a0`` (P,3), written in place."""
+    n = F.shape[0]
+    for blk in prange((n + _BLOCK - 1) // _BLOCK):
+        C, Ci, A = np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3))
+        dg, dj, m, dW = np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3))
+        for p in range(blk * _BLOCK, min(n, (blk + 1) * _BLOCK)):
+            _first_derivatives(F[p], a0[p], mu, bulk, C, Ci, A, dg, dj, m, dW)
+            for I in range(3):
+                for J in range(3):
+                    S[p, I, J] = 2.0 * dW[I, J]
+
+
+@njit(cache=True, fastmath=False, parallel=True)
+def _matrix_tangent(F, a0, mu, bulk, S, D):
+    """``S`` (P,3,3) = 2 dW/dC and ``D`` (P,3,3,3,3) = 4 d2W/dC dC from ``F`` (P,3,3), ``a0``
+    (P,3), written in place; the second derivatives of the module docstring, entry by entry."""
+    n = F.shape[0]
+    for blk in prange((n + _BLOCK - 1) // _BLOCK):
+        C, Ci, A = np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3))
+        dg, dj, m, dW = np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3))
+        for p in range(blk * _BLOCK, min(n, (blk + 1) * _BLOCK)):
+            a = a0[p]
+            I4, I5, j, g, h, ln_i3 = _first_derivatives(F[p], a, mu, bulk, C, Ci, A, dg, dj, m,
+                                                        dW)
+            b = (a[0] * C[0, 0] + a[1] * C[1, 0] + a[2] * C[2, 0],
+                 a[0] * C[0, 1] + a[1] * C[1, 1] + a[2] * C[2, 1],
+                 a[0] * C[0, 2] + a[1] * C[1, 2] + a[2] * C[2, 2])          # C a0 (C symmetric)
+            for I in range(3):
+                for J in range(3):
+                    S[p, I, J] = 2.0 * dW[I, J]
+                    dI5_IJ = a[I] * b[J] + b[I] * a[J]
+                    for K in range(3):
+                        for L in range(3):
+                            dI5_KL = a[K] * b[L] + b[K] * a[L]
+                            # d2I5 = 1/4 (T_IJKL + T_JIKL + T_IJLK + T_JILK),
+                            # T_IJKL = a_I d_JK a_L + a_K d_LI a_J
+                            t = 0.0
+                            if J == K:
+                                t += a[I] * a[L]
+                            if L == I:
+                                t += a[K] * a[J]
+                            if I == K:
+                                t += a[J] * a[L]
+                            if L == J:
+                                t += a[K] * a[I]
+                            if J == L:
+                                t += a[I] * a[K]
+                            if K == I:
+                                t += a[L] * a[J]
+                            if I == L:
+                                t += a[J] * a[K]
+                            if K == J:
+                                t += a[L] * a[I]
+                            d2I5 = 0.25 * t
+                            AA = A[I, J] * A[K, L]
+                            sym_ci = 0.5 * (Ci[I, K] * Ci[J, L] + Ci[I, L] * Ci[J, K])
+                            cc = Ci[I, J] * Ci[K, L]
+                            d2g = d2I5 / I4 - (dI5_IJ * A[K, L] + A[I, J] * dI5_KL) / I4 ** 2 \
+                                + 2.0 * I5 / I4 ** 3 * AA
+                            d2j = j / 9.0 * cc + j / 3.0 * sym_ci
+                            d2h = h * (m[I, J] * m[K, L] - sym_ci / 6.0 + AA / (2.0 * I4 ** 2))
+                            d2W = 0.5 * mu * (j * d2g + dg[I, J] * dj[K, L] + dj[I, J] * dg[K, L]
+                                              + g * d2j) \
+                                - mu * d2h + bulk / 4.0 * (cc - ln_i3 * sym_ci)
+                            D[p, I, J, K, L] = 4.0 * d2W
+
+
+def matrix_response(F: np.ndarray, a0: np.ndarray, mu: float, bulk: float,
+                    tangent: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
+    """``S`` (P,3,3) and ``D`` (P,3,3,3,3) MPa of the matrix energy ``W`` (module docstring);
+    ``D`` is None with ``tangent=False``.
 
     ``F`` (P,3,3) deformation gradients (det F > 0), ``a0`` (P,3) unit reference fibre
     directions, ``mu`` shear modulus (MPa), ``bulk`` bulk modulus K (MPa).
     """
-    C = np.einsum("piI,piJ->pIJ", F, F)                                    # (P,3,3)
-    Ci = np.linalg.inv(C)                                                  # (P,3,3)
-    I1 = np.einsum("pII->p", C)                                            # (P,)
-    I3 = np.linalg.det(C)                                                  # (P,)
-    b = np.einsum("pIJ,pJ->pI", C, a0)                                     # (P,3) C a0
-    I4 = np.einsum("pI,pI->p", a0, b)                                      # (P,)
-    I5 = np.einsum("pI,pI->p", b, b)                                       # (P,)
-    A = np.einsum("pI,pJ->pIJ", a0, a0)                                    # (P,3,3)
-    AB = np.einsum("pI,pJ->pIJ", a0, b)                                    # (P,3,3)
-    dI5 = AB + AB.transpose(0, 2, 1)                                       # (P,3,3)
-    eye = np.broadcast_to(np.eye(3), C.shape)                              # (P,3,3)
-    sym_ci = _sym_product(Ci)                                              # (P,3,3,3,3)
-    outer = lambda X, Y: np.einsum("pIJ,pKL->pIJKL", X, Y)                 # noqa: E731
-
-    j = I3 ** (-1.0 / 3.0)                                                 # (P,)
-    g = I1 - 2.0 * I4 + I5 / I4                                            # (P,)
-    h = I3 ** (1.0 / 6.0) / np.sqrt(I4)                                    # (P,)
-    col = lambda v: v[:, None, None]                                       # noqa: E731
-    dg = eye - 2.0 * A + dI5 / col(I4) - col(I5 / I4**2) * A               # (P,3,3)
-    dj = -col(j / 3.0) * Ci                                                # (P,3,3)
-    m = Ci / 6.0 - A / col(2.0 * I4)                                       # (P,3,3)
-    dh = col(h) * m                                                        # (P,3,3)
-    ln_i3 = np.log(I3)                                                     # (P,)
-    dW = 0.5 * mu * (col(j) * dg + col(g) * dj) - mu * dh + col(bulk * ln_i3 / 4.0) * Ci
-
-    # second derivatives
-    T = (np.einsum("pK,LP,pQ->pKLPQ", a0, np.eye(3), a0)
-         + np.einsum("pP,QK,pL->pKLPQ", a0, np.eye(3), a0))                # (P,3,3,3,3)
-    d2I5 = 0.25 * (T + T.transpose(0, 2, 1, 3, 4) + T.transpose(0, 1, 2, 4, 3)
-                   + T.transpose(0, 2, 1, 4, 3))                           # (P,3,3,3,3)
-    e4 = lambda v: v[:, None, None, None, None]                            # noqa: E731
-    d2g = (d2I5 / e4(I4) - (outer(dI5, A) + outer(A, dI5)) / e4(I4**2)
-           + e4(2.0 * I5 / I4**3) * outer(A, A))                           # (P,3,3,3,3)
-    d2j = e4(j / 9.0) * outer(Ci, Ci) + e4(j / 3.0) * sym_ci               # (P,3,3,3,3)
-    d2h = e4(h) * (outer(m, m) - sym_ci / 6.0 + outer(A, A) / e4(2.0 * I4**2))
-    d2W = (0.5 * mu * (e4(j) * d2g + outer(dg, dj) + outer(dj, dg) + e4(g) * d2j)
-           - mu * d2h
-           + bulk / 4.0 * (outer(Ci, Ci) - e4(ln_i3) * sym_ci))            # (P,3,3,3,3)
-    return 2.0 * dW, 4.0 * d2W
+    F = np.ascontiguousarray(F, dtype=np.float64)                          # (P,3,3)
+    a0 = np.ascontiguousarray(a0, dtype=np.float64)                        # (P,3)
+    S = np.empty((F.shape[0], 3, 3))                                       # (P,3,3)
+    if not tangent:
+        _matrix_stress(F, a0, float(mu), float(bulk), S)
+        return S, None
+    D = np.empty((F.shape[0], 3, 3, 3, 3))                                 # (P,3,3,3,3)
+    _matrix_tangent(F, a0, float(mu), float(bulk), S, D)
+    return S, D
 
 
 def reference_fibre(material: str, ctx) -> np.ndarray:
@@ -116,13 +204,36 @@ def fibre_stretch(F: np.ndarray, a0: np.ndarray) -> np.ndarray:
     return np.linalg.norm(np.einsum("piJ,pJ->pi", F, a0), axis=1)          # (P,)
 
 
+@njit(cache=True, fastmath=False, parallel=True)
+def _add_fibre_terms(S, D, a0, s_ff, d_ff):
+    """``S += s_ff a0 (x) a0`` and, if ``D`` has a row per point, ``D += d_ff a0 (x) a0 (x) a0
+    (x) a0``, in place: ``S`` (P,3,3), ``D`` (P,3,3,3,3) or (0,3,3,3,3), ``a0`` (P,3), ``s_ff``
+    and ``d_ff`` (P,)."""
+    with_d = D.shape[0] == S.shape[0]
+    for p in prange(S.shape[0]):
+        a = a0[p]
+        for I in range(3):
+            for J in range(3):
+                aa = a[I] * a[J]
+                S[p, I, J] += s_ff[p] * aa
+                if with_d:
+                    for K in range(3):
+                        for L in range(3):
+                            D[p, I, J, K, L] += d_ff[p] * aa * a[K] * a[L]
+
+
+_NO_TANGENT = np.empty((0, 3, 3, 3, 3))
+
+
 def add_fibre_stress(S: np.ndarray, D: np.ndarray | None, a0: np.ndarray, lam_f: np.ndarray,
                      P: np.ndarray, dP: np.ndarray | None = None) -> None:
     """Add the nominal fibre stress ``P`` (P,) MPa at fibre stretch ``lam_f`` (P,) along ``a0``
     (P,3) to ``S`` (P,3,3), and with its slope ``dP`` (P,) MPa to ``D`` (P,3,3,3,3), in place
     (module docstring). ``D`` None: the stress only."""
-    aa = np.einsum("pI,pJ->pIJ", a0, a0)                                   # (P,3,3)
-    S += (P / lam_f)[:, None, None] * aa
-    if D is not None:
-        d_ff = dP / lam_f**2 - P / lam_f**3                                # (P,)
-        D += d_ff[:, None, None, None, None] * np.einsum("pIJ,pKL->pIJKL", aa, aa)
+    a0 = np.ascontiguousarray(a0, dtype=np.float64)                        # (P,3)
+    s_ff = np.ascontiguousarray(P / lam_f, dtype=np.float64)               # (P,)
+    if D is None:
+        _add_fibre_terms(S, _NO_TANGENT, a0, s_ff, s_ff)
+        return
+    d_ff = np.ascontiguousarray(dP / lam_f**2 - P / lam_f**3, dtype=np.float64)  # (P,)
+    _add_fibre_terms(S, D, a0, s_ff, d_ff)
