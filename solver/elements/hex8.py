@@ -125,7 +125,6 @@ THREAD_BLOCK = 64                         # elements per buffer set inside the k
 NO_POINTS_S = np.empty((0, 8, 3, 3))      # S, D arguments of a kernel that evaluates a point law
 NO_POINTS_D = np.empty((0, 8, 3, 3, 3, 3))
 PRESSURE = "volume_pressure"              # state key of an fbar block's multipliers p (E,) MPa
-PAIRS_A, PAIRS_B = np.triu_indices(8)     # the 36 node pairs a <= b, a-major (pair_chunks)
 
 
 @dataclass
@@ -234,6 +233,62 @@ def _effective_tensor(A, t2w, H, Z, bet):
                 A[r, L] = t2w * A[r, L] + hr * Z[0, L] + zr * H[0, L] + b0 * hl
                 A[r, 3 + L] = t2w * A[r, 3 + L] + hr * Z[1, L] + zr * H[1, L] + b1 * hl
                 A[r, 6 + L] = t2w * A[r, 6 + L] + hr * Z[2, L] + zr * H[2, L] + b2 * hl
+
+
+@njit(cache=True, fastmath=False, parallel=True)
+def pressure_tangents(G, W, u, cells, e0, n_c, pressure, kp, fe):
+    """The augmented Lagrangian's multiplier energy ``V p ln Jbar`` (module docstring) of
+    elements ``e0 + c``, ``c < n_c``, added to their pair blocks ``kp[c]`` (36,3,3) p i k and
+    forces ``fe[e0+c]`` (24,), from the reference gradients ``G`` (E,8,8,3), weights ``W``
+    (E,8), ``u`` (n,3) mm and ``pressure`` (E,) MPa. With ``g_q,ai = G_qaJ F_q^-1_Ji``, the
+    volume weights ``omega_q = W_q J_q / sum W J`` and ``gbar = sum_q omega_q g_q``:
+    ``fe += V p gbar`` and ``K_(ai)(bk) += V p (N_(ai)(bk) - N_(ak)(bi) - gbar_ai gbar_bk)``,
+    ``N_(ai)(bk) = sum_q omega_q g_q,ai g_q,bk`` (the pairs a <= b)."""
+    for blk in prange((n_c + THREAD_BLOCK - 1) // THREAD_BLOCK):
+        ue = np.empty((8, 3))                                              # (8,3) a i
+        Fq = np.empty((8, 3, 3))                                           # (8,3,3) q i J
+        Jq = np.empty(8)                                                   # (8,) q
+        Fi = np.empty((3, 3))                                              # (3,3) J i
+        g = np.empty((8, 8, 3))                                            # (8,8,3) q a i
+        gbar = np.empty((8, 3))                                            # (8,3) a i
+        omega = np.empty(8)                                                # (8,) q
+        for c in range(blk * THREAD_BLOCK, min(n_c, (blk + 1) * THREAD_BLOCK)):
+            e = e0 + c
+            _gather(u, cells, e, ue)
+            vol = 0.0
+            wj = 0.0
+            for q in range(8):
+                Jq[q] = deformation_at(ue, G[e, q], Fq[q])
+                inv3(Fq[q], Fi)
+                for a in range(8):
+                    for i in range(3):
+                        g[q, a, i] = (G[e, q, a, 0] * Fi[0, i] + G[e, q, a, 1] * Fi[1, i]
+                                      + G[e, q, a, 2] * Fi[2, i])
+                omega[q] = W[e, q] * Jq[q]
+                wj += omega[q]
+                vol += W[e, q]
+            for q in range(8):
+                omega[q] /= wj
+            vp = vol * pressure[e]
+            for a in range(8):
+                for i in range(3):
+                    t = 0.0
+                    for q in range(8):
+                        t += omega[q] * g[q, a, i]
+                    gbar[a, i] = t
+                    fe[e, 3 * a + i] += vp * t
+            p = 0
+            for a in range(8):
+                for b in range(a, 8):
+                    for i in range(3):
+                        for k in range(3):
+                            n_ik = 0.0
+                            n_ki = 0.0
+                            for q in range(8):
+                                n_ik += omega[q] * g[q, a, i] * g[q, b, k]
+                                n_ki += omega[q] * g[q, a, k] * g[q, b, i]
+                            kp[c, p, i, k] += vp * (n_ik - n_ki - gbar[a, i] * gbar[b, k])
+                    p += 1
 
 
 @njit(cache=True, fastmath={"contract"}, parallel=True)
@@ -650,23 +705,9 @@ class Hex8Block:
                       kp: np.ndarray, fe: np.ndarray) -> None:
         """Add the multiplier energy ``V p ln Jbar`` of elements ``e0 .. e1`` (module
         docstring, "Augmented Lagrangian") to their pair blocks ``kp`` (c,36,3,3) and forces
-        ``fe`` (E,24), from ``u`` (n,3) mm and ``pressure`` (E,) MPa."""
-        c = e1 - e0
-        ue = u[self.cells[e0:e1]].transpose(0, 2, 1)                       # (c,3,8) i a
-        F = np.eye(3) + ue[:, None] @ self.G[e0:e1]                        # (c,8,3,3) q i J
-        g = (self.G[e0:e1] @ np.linalg.inv(F)).reshape(c, 8, 24)           # (c,8,24) q (a,i)
-        wJ = self.W[e0:e1] * np.linalg.det(F)                              # (c,8)
-        omega = wJ / wJ.sum(axis=1, keepdims=True)                         # (c,8)
-        gbar = (omega[:, None, :] @ g)[:, 0]                               # (c,24)
-        vp = self.W[e0:e1].sum(axis=1) * pressure[e0:e1]                   # (c,) N mm
-        fe[e0:e1] += vp[:, None] * gbar
-        # N_(ai)(bk) = sum_q omega_q g_ai g_bk; d2 ln Jbar = N - (N with i, k swapped)
-        # - gbar_ai gbar_bk, taken at the pairs a <= b
-        N = ((omega[:, :, None] * g).transpose(0, 2, 1) @ g).reshape(c, 8, 3, 8, 3)
-        d2 = (N - N.transpose(0, 1, 4, 3, 2)
-              - (gbar[:, :, None] * gbar[:, None, :]).reshape(c, 8, 3, 8, 3))  # (c,8,3,8,3)
-        d2 = d2.transpose(0, 1, 3, 2, 4)[:, PAIRS_A, PAIRS_B]              # (c,36,3,3)
-        kp[:c] += vp[:, None, None, None] * d2
+        ``fe`` (E,24), from ``u`` (n,3) mm and ``pressure`` (E,) MPa
+        (:func:`pressure_tangents`)."""
+        pressure_tangents(self.G, self.W, u, self.cells, e0, e1 - e0, pressure, kp, fe)
 
     def _pair_chunks(self, u, state_committed, dt, activation, fe, det_min, trial):
         """:meth:`pair_chunks` of the material at Fbar alone."""
