@@ -7,6 +7,7 @@
 - :mod:`myomesh.hex8_reference` the trilinear hex's reference element (corners, Gauss rule).
 - :mod:`myomesh.landmarks` named world points (LPS mm) from mappings and 3D Slicer files.
 - :mod:`myomesh.lazy`     the stage packages' public names, each loaded on first use.
+- :mod:`myomesh.threads`  idle solver threads sleep instead of spinning (OpenMP settings).
 
 The stage packages (``imaging``, ``meshing``, ``solver``, ``pipelines``) import from here; this
 package imports from none of them.
@@ -15,5 +16,7 @@ package imports from none of them.
 __version__ = "0.1.0"
 
 from myomesh.numba_cache import configure as _configure_numba_cache
+from myomesh.threads import configure as _configure_threads
 
 _configure_numba_cache()   # before any stage imports numba (myomesh/numba_cache.py)
+_configure_threads()       # before numba or MKL loads its OpenMP runtime (myomesh/threads.py)

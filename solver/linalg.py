@@ -242,10 +242,6 @@ def _mkl_runtime() -> str | None:
 def _pardiso_solver(mtype: int = SPD) -> Pardiso | None:
     """The process's PARDISO handle of matrix type ``mtype``, or None when MKL cannot be
     loaded here."""
-    # MKL's OpenMP threads spin for 200 ms after each factorisation by default, taking the
-    # cores from the numba kernels of the next assembly (the elbow demo's solve ran 3x slower);
-    # with a block time of 0 they sleep at once. Read when MKL loads, so set before loading.
-    os.environ.setdefault("KMP_BLOCKTIME", "0")
     path = _mkl_runtime()
     if path is None:
         return None

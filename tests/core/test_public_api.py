@@ -40,8 +40,9 @@ def test_importing_the_packages_loads_no_submodule_and_no_heavy_library():
     loaded = _run("import sys, myomesh.solver, myomesh.meshing, myomesh.imaging\n"
                   "print(' '.join(sorted(sys.modules)))").split()
     ours = {m for m in loaded if m.startswith("myomesh.")}
-    # myomesh.numba_cache runs on ``import myomesh``: it must precede any import of numba
-    assert ours == {"myomesh.lazy", "myomesh.numba_cache", *PACKAGES}
+    # myomesh.numba_cache and myomesh.threads run on ``import myomesh``: they must precede any
+    # import of numba or MKL
+    assert ours == {"myomesh.lazy", "myomesh.numba_cache", "myomesh.threads", *PACKAGES}
     assert not [m for m in loaded if m.split(".")[0] in HEAVY]
 
 

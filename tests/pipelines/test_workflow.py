@@ -19,6 +19,9 @@ from myomesh.pipelines.commands.workflow import SNAKEFILE
 SUBJECTS = ("s01", "s02")
 UNTIL = "report"        # the whole chain, ingest -> ... -> report, for each subject
 STAGES = ("ingest", "segment", "mesh", "qa", "model", "solve", "report")
+# a stand-in for a scheduler's submit command (sbatch): it starts the job script in the
+# background and returns at once, so both subjects' jobs run side by side
+SUBMIT = "sh -c 'bash \"$0\" > /dev/null 2>&1 &'"
 
 
 @pytest.fixture(scope="module")
@@ -76,7 +79,8 @@ def test_workflow_runs_locally_then_reruns_nothing(cohort):
 def test_workflow_runs_through_cluster_generic_executor(cohort):
     results = cohort.parent / "results_cluster"
     snakemake(cohort, results, "--jobs", "2", "--executor", "cluster-generic",
-              "--cluster-generic-submit-cmd", "bash", "--latency-wait", "5")
+              "--cluster-generic-submit-cmd", SUBMIT, "--latency-wait", "5",
+              "--seconds-between-status-checks", "1")
     check_results(results)
 
 
