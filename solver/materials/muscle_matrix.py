@@ -67,10 +67,10 @@ _BLOCK = 256  # points per scratch-buffer set inside the kernels
 
 
 @njit(cache=True, fastmath=False, inline="always")
-def _first_derivatives(F, a0, mu, bulk, C, Ci, A, dg, dj, m, dW):
+def _first_derivatives(F, a0, mu, bulk, C, Ci, A, b, dg, dj, m, dW):
     """One point: ``C``, ``Ci = C^-1``, ``A = a0 (x) a0``, ``dg``, ``dj``, ``m`` and ``dW = dW/dC``
-    (3,3) each, written in place, from ``F`` (3,3) and ``a0`` (3,) (module docstring).
-    Returns the scalars (I4, I5, j, g, h, ln I3) the second derivatives need."""
+    (3,3) each and ``b = C a0`` (3,), written in place, from ``F`` (3,3) and ``a0`` (3,) (module
+    docstring). Returns the scalars (I4, I5, j, g, h, ln I3) the second derivatives need."""
     for I in range(3):
         for J in range(3):
             c = 0.0
@@ -79,12 +79,10 @@ def _first_derivatives(F, a0, mu, bulk, C, Ci, A, dg, dj, m, dW):
             C[I, J] = c
     I3 = inv3(C, Ci)
     I1 = C[0, 0] + C[1, 1] + C[2, 2]
-    b0 = C[0, 0] * a0[0] + C[0, 1] * a0[1] + C[0, 2] * a0[2]               # b = C a0
-    b1 = C[1, 0] * a0[0] + C[1, 1] * a0[1] + C[1, 2] * a0[2]
-    b2 = C[2, 0] * a0[0] + C[2, 1] * a0[1] + C[2, 2] * a0[2]
-    I4 = a0[0] * b0 + a0[1] * b1 + a0[2] * b2
-    I5 = b0 * b0 + b1 * b1 + b2 * b2
-    b = (b0, b1, b2)
+    for I in range(3):
+        b[I] = C[I, 0] * a0[0] + C[I, 1] * a0[1] + C[I, 2] * a0[2]
+    I4 = a0[0] * b[0] + a0[1] * b[1] + a0[2] * b[2]
+    I5 = b[0] * b[0] + b[1] * b[1] + b[2] * b[2]
     j = I3 ** (-1.0 / 3.0)
     g = I1 - 2.0 * I4 + I5 / I4
     h = I3 ** (1.0 / 6.0) / np.sqrt(I4)
@@ -107,10 +105,10 @@ def _matrix_stress(F, a0, mu, bulk, S):
     """``S`` (P,3,3) = 2 dW/dC from ``F`` (P,3,3), ``a0`` (P,3), written in place."""
     n = F.shape[0]
     for blk in prange((n + _BLOCK - 1) // _BLOCK):
-        C, Ci, A = np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3))
+        C, Ci, A, b = np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3)), np.empty(3)
         dg, dj, m, dW = np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3))
         for p in range(blk * _BLOCK, min(n, (blk + 1) * _BLOCK)):
-            _first_derivatives(F[p], a0[p], mu, bulk, C, Ci, A, dg, dj, m, dW)
+            _first_derivatives(F[p], a0[p], mu, bulk, C, Ci, A, b, dg, dj, m, dW)
             for I in range(3):
                 for J in range(3):
                     S[p, I, J] = 2.0 * dW[I, J]
@@ -122,15 +120,12 @@ def _matrix_tangent(F, a0, mu, bulk, S, D):
     (P,3), written in place; the second derivatives of the module docstring, entry by entry."""
     n = F.shape[0]
     for blk in prange((n + _BLOCK - 1) // _BLOCK):
-        C, Ci, A = np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3))
+        C, Ci, A, b = np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3)), np.empty(3)
         dg, dj, m, dW = np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3))
         for p in range(blk * _BLOCK, min(n, (blk + 1) * _BLOCK)):
             a = a0[p]
-            I4, I5, j, g, h, ln_i3 = _first_derivatives(F[p], a, mu, bulk, C, Ci, A, dg, dj, m,
-                                                        dW)
-            b = (a[0] * C[0, 0] + a[1] * C[1, 0] + a[2] * C[2, 0],
-                 a[0] * C[0, 1] + a[1] * C[1, 1] + a[2] * C[2, 1],
-                 a[0] * C[0, 2] + a[1] * C[1, 2] + a[2] * C[2, 2])          # C a0 (C symmetric)
+            I4, I5, j, g, h, ln_i3 = _first_derivatives(F[p], a, mu, bulk, C, Ci, A, b, dg, dj,
+                                                        m, dW)
             for I in range(3):
                 for J in range(3):
                     S[p, I, J] = 2.0 * dW[I, J]
