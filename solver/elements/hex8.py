@@ -698,16 +698,8 @@ class Hex8Block:
                 kp[:e1 - e0] += kp_s[:e1 - e0]
                 fe[e0:e1] += fe_s[e0:e1]
             if pressure is not None:
-                self._add_pressure(u, pressure, e0, e1, kp, fe)
+                pressure_tangents(self.G, self.W, u, self.cells, e0, e1 - e0, pressure, kp, fe)
             yield e0, e1, kp
-
-    def _add_pressure(self, u: np.ndarray, pressure: np.ndarray, e0: int, e1: int,
-                      kp: np.ndarray, fe: np.ndarray) -> None:
-        """Add the multiplier energy ``V p ln Jbar`` of elements ``e0 .. e1`` (module
-        docstring, "Augmented Lagrangian") to their pair blocks ``kp`` (c,36,3,3) and forces
-        ``fe`` (E,24), from ``u`` (n,3) mm and ``pressure`` (E,) MPa
-        (:func:`pressure_tangents`)."""
-        pressure_tangents(self.G, self.W, u, self.cells, e0, e1 - e0, pressure, kp, fe)
 
     def _pair_chunks(self, u, state_committed, dt, activation, fe, det_min, trial):
         """:meth:`pair_chunks` of the material at Fbar alone."""
