@@ -11,8 +11,9 @@ is the descending limb's material instability (σ falls as λ_p grows between th
 the stretch where the passive curve's slope exceeds the limb's; docs/solver.md, docs/validation.md).
 
 The percentiles count hexes: voxel hexes of one size (meshing/hexmesh.py), so each counts its
-reference volume (exactly, unless ``smooth_boundary_iterations`` moved the boundary nodes). The elbow experiment draws them against the elbow angle
-(its ``torque.py``); the isometric experiment reports each muscle's at the end of the hold.
+reference volume (exactly, unless ``smooth_boundary_iterations`` moved the boundary nodes). The
+elbow experiment draws them against the elbow angle (its ``torque.py``); the isometric
+experiment reports each muscle's at the end of the hold.
 """
 
 from __future__ import annotations

@@ -39,7 +39,7 @@ with ``Ci = C^-1``, ``A = a0 (x) a0``, ``b = C a0`` and the derivatives (``dX = 
     dj = -(j/3) Ci,                 dh = h m,   m = Ci/6 - A / (2 I4),
     dW = mu/2 (j dg + g dj) - mu dh + K/4 ln(I3) Ci
 
-    d2I5_IJKL = 1/4 (T_IJKL + T_JIKL + T_IJLK + T_JILK),   T_IJKL = a_I d_JK a_L + a_K d_LI a_J
+    d2I5_IJKL = 1/2 (d_JK a_I a_L + d_IL a_J a_K + d_IK a_J a_L + d_JL a_I a_K)
     d2g = d2I5 / I4 - (dI5 (x) A + A (x) dI5) / I4^2 + 2 I5 / I4^3 A (x) A
     d2j = j/9 Ci (x) Ci + j/3 X,     d2h = h (m (x) m - X/6 + A (x) A / (2 I4^2))
     d2W = mu/2 (j d2g + dg (x) dj + dj (x) dg + g d2j) - mu d2h + K/4 (Ci (x) Ci - ln(I3) X)
@@ -133,26 +133,10 @@ def _matrix_tangent(F, a0, mu, bulk, S, D):
                     for K in range(3):
                         for L in range(3):
                             dI5_KL = a[K] * b[L] + b[K] * a[L]
-                            # d2I5 = 1/4 (T_IJKL + T_JIKL + T_IJLK + T_JILK),
-                            # T_IJKL = a_I d_JK a_L + a_K d_LI a_J
-                            t = 0.0
-                            if J == K:
-                                t += a[I] * a[L]
-                            if L == I:
-                                t += a[K] * a[J]
-                            if I == K:
-                                t += a[J] * a[L]
-                            if L == J:
-                                t += a[K] * a[I]
-                            if J == L:
-                                t += a[I] * a[K]
-                            if K == I:
-                                t += a[L] * a[J]
-                            if I == L:
-                                t += a[J] * a[K]
-                            if K == J:
-                                t += a[L] * a[I]
-                            d2I5 = 0.25 * t
+                            # d2I5 = 1/2 (d_JK a_I a_L + d_IL a_J a_K + d_IK a_J a_L
+                            #             + d_JL a_I a_K)
+                            d2I5 = 0.5 * ((J == K) * a[I] * a[L] + (I == L) * a[J] * a[K]
+                                          + (I == K) * a[J] * a[L] + (J == L) * a[I] * a[K])
                             AA = A[I, J] * A[K, L]
                             sym_ci = 0.5 * (Ci[I, K] * Ci[J, L] + Ci[I, L] * Ci[J, K])
                             cc = Ci[I, J] * Ci[K, L]
