@@ -348,6 +348,7 @@ class StepContext:
     describe: Callable[[Worst], str]                    # worst element -> text
     moves_rigidly: Callable[[np.ndarray], bool]         # moved dof ids -> jump start exact?
     augment: Callable | None = None                     # (u, trial, committed) -> (states, |v/V-1|)
+    commit: Callable | None = None                      # converged states -> committed states
 
 
 def run_step(ctx: StepContext, u: np.ndarray, states: list,
@@ -380,6 +381,8 @@ def run_step(ctx: StepContext, u: np.ndarray, states: list,
             inc = augmented_passes(ctx, bound, u, target, ctx.external(t_new), states, dt_try,
                                    inc, lambda i, tt=t_new, h=dt_try: on_attempt(tt, h, i))
         if inc.converged:
+            if ctx.commit is not None:
+                inc.states = ctx.commit(inc.states)
             if opts.predictor == "extrapolate":      # only extrapolation reads it
                 last = (inc.u - u, dt_try)
             u, states, t = inc.u, inc.states, t_new

@@ -163,7 +163,8 @@ def solve(model: Model, out_dir: str | os.PathLike, progress: bool = True) -> Re
                                   cond.prescribed, lambda t, c=cond: c.external(system.n_dofs, t),
                                   system.assemble, linear, system.describe,
                                   lambda moved, free=cond.dofmap.free:
-                                  system.moves_rigidly(moved, free), system.augment)
+                                  system.moves_rigidly(moved, free), system.augment,
+                                  system.commit)
                 u, states = run_step(ctx, u, states, on_increment, on_attempt)
                 t_start = step.t_end
     except MyomeshError as exc:

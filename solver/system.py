@@ -21,6 +21,7 @@ import numpy as np
 from myomesh.errors import SolverError
 from myomesh.solver.constraints import DofMap, factor, merge_groups, step_constraints, \
     step_window
+from myomesh.solver.fascicle_stretch import FascicleStretch
 from myomesh.solver.model import Model
 from myomesh.solver.newton import Worst
 
@@ -119,6 +120,7 @@ class System:
         self.hex_dofs = hex_dofs[0] if len(hex_dofs) == 1 else \
             np.concatenate(hex_dofs) if hex_dofs else np.zeros((0, 24), np.int64)  # (H,24)
         self.used_nodes = np.unique(np.concatenate([blk.dofs.ravel() // 3 for blk in self.blocks]))
+        self.fascicles = FascicleStretch.build(model.blocks, self.blocks)
 
     def moves_rigidly(self, moved: np.ndarray, free: np.ndarray) -> bool:
         """Whether moving the dofs ``moved`` (k,) alone, the ``free`` (f,) dofs kept, strains
@@ -146,7 +148,12 @@ class System:
         return u.reshape(-1, 3)[self.master]
 
     def initial_states(self) -> list:
-        return [blk.initial_state() for blk in self.blocks]
+        return self.commit([blk.initial_state() for blk in self.blocks])
+
+    def commit(self, states: list) -> list:
+        """Converged ``states`` as the next increment starts from them: the fascicle-mean
+        smoothed stretch of the ``gordon_at: fascicle`` blocks set (solver/fascicle_stretch.py)."""
+        return states if self.fascicles is None else self.fascicles.commit(states)
 
     def augment(self, u: np.ndarray, trial: list, committed: list) -> tuple[list, float]:
         """The augmented-Lagrangian update at a converged ``u`` (3n,): the ``committed``

@@ -17,7 +17,13 @@ Equations (numbers as in the paper)
      of the step, λ_g = ^tλ_p (the paper's ^tσ0; explicit in g, so σ0 does not depend on
      ^{t+Δt}λ_p); ``step_end`` takes λ_g = ^{t+Δt}λ_p (implicit Euler in g as well, the
      continuous model of NOTES.md, whose σ0 is g at the current stretch), and its tangent
-     carries dg/dλ (below).
+     carries dg/dλ (below). A 3-D muscle may also take ``fascicle``:
+         g = min(g(λ_f), g(min(^{t+Δt}λ_p, λ_rise)))
+     with λ_f the start-of-step stretch smoothed along the fibres (solver/fascicle_stretch.py)
+     and λ_rise the stretch of the curve's first maximum: the fascicle's place on the curve,
+     but never more than the point's own ascending limb allows (its dg/dλ in the tangent
+     where that is the smaller). Where λ_f = ^{t+Δt}λ_p (a uniform fibre held still) it is
+     g(λ_p).
 (5)  Δλ_m0 = Δt λ̇_m0
 (6)  SE increment:  σ_s = (^tσ_s + β) exp(α Δλ_s) − β
 (7)  σ_m = σ_s with Δλ_m = a1 − k Δλ_s (k = 1, all stretches share one reference length):
@@ -188,6 +194,8 @@ class GordonCurve:
 
 
 GORDON_AT = ("step_start", "step_end")  # where g is evaluated in eq. (4): ^tλ_p or ^{t+Δt}λ_p
+# a 3-D muscle's choices: also its stretch smoothed along the fibres (solver/fascicle_stretch.py)
+GORDON_AT_SOLID = GORDON_AT + ("fascicle",)
 GORDON_AT_DEFAULT = "step_start"  # the paper's ^tσ0
 
 
@@ -239,9 +247,11 @@ class FibreType:
 class HillMuscle:
     """A muscle point: fibre types, active volume fraction φ (0..1) and E_E (MPa, ≥ 0).
 
-    ``gordon_at`` (one of :data:`GORDON_AT`) is the stretch at which eq. (4)'s σ0 takes
-    Gordon's curve: ``step_start`` (^tλ_p, the paper's) or ``step_end`` (^{t+Δt}λ_p, with
-    dg/dλ in the tangent; module docstring). The per-type fractions φ^i are per point and go
+    ``gordon_at`` (one of :data:`GORDON_AT_SOLID`) is the stretch at which eq. (4)'s σ0 takes
+    Gordon's curve: ``step_start`` (^tλ_p, the paper's), ``step_end`` (^{t+Δt}λ_p, with
+    dg/dλ in the tangent; module docstring) or, for a 3-D muscle, ``fascicle`` (the stretch
+    smoothed along the fibres that :func:`hill_update` is given, at most the point's own
+    ascending limb). The per-type fractions φ^i are per point and go
     to :func:`hill_update`.
     """
 
@@ -264,9 +274,9 @@ class HillMuscle:
         if isinstance(self.E_E, bool) or not isinstance(self.E_E, (int, float)) \
                 or not math.isfinite(self.E_E) or self.E_E < 0:
             raise ConfigError(f"must be a finite number >= 0, found {self.E_E!r}", where="E_E")
-        if self.gordon_at not in GORDON_AT:
-            raise ConfigError(f"must be one of {', '.join(GORDON_AT)}, found {self.gordon_at!r}",
-                              where="gordon_at")
+        if self.gordon_at not in GORDON_AT_SOLID:
+            raise ConfigError(f"must be one of {', '.join(GORDON_AT_SOLID)}, found "
+                              f"{self.gordon_at!r}", where="gordon_at")
 
 
 @dataclass(frozen=True)
@@ -505,21 +515,37 @@ def _gordon_tangent_term(sigma, tangent, g, dg, alpha, beta):
     return sigma * dg / g * (1.0 - tangent / (alpha * (sigma + beta)))
 
 
-def _hill_loop_for(gordon_at_end: bool):
-    """The kernel's loop with Gordon's curve at the end of the step (``gordon_at_end``: g at λ,
-    with its tangent term) or at its start (g at lam_prev). The choice is a constant of the
-    compiled loop (numba freezes a closure's variables, and its cache keys on them), so the
-    default loop carries no branch of the other."""
+@njit(cache=True, inline="always", error_model="numpy")
+def _fascicle_gordon(lam, lam_g, rise, stretch, tension, slope, count):
+    """(g, dg/dλ) of ``gordon_at: fascicle``: g(λ_g) at the fibre-smoothed start-of-step
+    stretch, but at most the point's own ascending limb g(min(λ, λ_rise)) at its end-of-step
+    stretch λ, with that limb's slope where it is the smaller."""
+    own, d_own = _gordon_scalar(min(lam, rise), stretch, tension, slope, count)
+    shared = _gordon_value(lam_g, stretch, tension, slope, count)
+    if shared < own:
+        return shared, 0.0
+    return own, d_own if lam < rise else 0.0
 
-    def _hill_loop(lam_prev, lam, dt, activation, sigma_prev, fractions, sigma0,
+
+def _hill_loop_for(gordon_at: str):
+    """The kernel's loop with Gordon's curve at ``gordon_at`` (:data:`GORDON_AT`): at the end
+    of the step (g at λ, with its tangent term), at its start (g at lam_gordon = lam_prev), or
+    at the fascicle's stretch (g at lam_gordon, at most the point's own ascending limb at λ,
+    with that limb's tangent term). The choice is a constant of the compiled loop (numba freezes a closure's
+    variables, and its cache keys on them), so the default loop carries no branch of the
+    others."""
+    gordon_at_end = gordon_at == "step_end"
+    fascicle = gordon_at == "fascicle"
+
+    def _hill_loop(lam_prev, lam, lam_gordon, dt, activation, sigma_prev, fractions, sigma0,
                    lambda_dot_m0, c, alpha, beta, x_knee, kappa, g_stretch, g_tension, g_slope,
-                   g_count, sigma_s, stress_active, dstress_active_dlam, iterations):
+                   g_count, g_rise, sigma_s, stress_active, dstress_active_dlam, iterations):
         """Loop over point pairs (a, b) = (2k, 2k + 1) (parallel build: prange; an odd last
         point is paired with itself) and types m; fills the outputs in place.
 
-        Inputs (N,) lam_prev, lam, activation; (N, M) sigma_prev, fractions; (M,) parameters
+        Inputs (N,) lam_prev, lam, lam_gordon (λ_g at the start of the step), activation; (N, M) sigma_prev, fractions; (M,) parameters
         and eccentric constants; (M, K) padded Gordon tables (stretch, tension, segment slope)
-        with (M,) counts. Outputs (N, M) sigma_s; (N,) stress_active, dstress_active_dlam,
+        with (M,) counts and (M,) the stretch of each table's first maximum. Outputs (N, M) sigma_s; (N,) stress_active, dstress_active_dlam,
         iterations (largest over the types, −1 on failure).
         """
         n_points, n_types = sigma_prev.shape
@@ -528,8 +554,8 @@ def _hill_loop_for(gordon_at_end: bool):
             b = min(a + 1, n_points - 1)
             a1_a = lam[a] - lam_prev[a]  # Δλ_p, eq. (8)
             a1_b = lam[b] - lam_prev[b]
-            lam_g_a = lam[a] if gordon_at_end else lam_prev[a]  # λ_g of eq. (4)
-            lam_g_b = lam[b] if gordon_at_end else lam_prev[b]
+            lam_g_a = lam[a] if gordon_at_end else lam_gordon[a]  # λ_g of eq. (4)
+            lam_g_b = lam[b] if gordon_at_end else lam_gordon[b]
             stress_a = stress_b = tangent_a = tangent_b = 0.0
             worst_a = worst_b = 0
             for m in range(n_types):
@@ -538,6 +564,11 @@ def _hill_loop_for(gordon_at_end: bool):
                                                g_slope[m], g_count[m])
                     g_b, dg_b = _gordon_scalar(lam_g_b, g_stretch[m], g_tension[m],
                                                g_slope[m], g_count[m])
+                elif fascicle:
+                    g_a, dg_a = _fascicle_gordon(lam[a], lam_g_a, g_rise[m], g_stretch[m],
+                                                 g_tension[m], g_slope[m], g_count[m])
+                    g_b, dg_b = _fascicle_gordon(lam[b], lam_g_b, g_rise[m], g_stretch[m],
+                                                 g_tension[m], g_slope[m], g_count[m])
                 else:
                     g_a = _gordon_value(lam_g_a, g_stretch[m], g_tension[m], g_slope[m],
                                         g_count[m])
@@ -547,7 +578,7 @@ def _hill_loop_for(gordon_at_end: bool):
                     a1_a, a1_b, dt * lambda_dot_m0[m], sigma0[m] * g_a * activation[a],
                     sigma0[m] * g_b * activation[b], sigma_prev[a, m], sigma_prev[b, m], c[m],
                     alpha[m], beta[m], x_knee[m], kappa[m])
-                if gordon_at_end:
+                if gordon_at_end or fascicle:
                     ds_a += _gordon_tangent_term(s_a, ds_a, g_a, dg_a, alpha[m], beta[m])
                     ds_b += _gordon_tangent_term(s_b, ds_b, g_b, dg_b, alpha[m], beta[m])
                 sigma_s[a, m] = s_a
@@ -572,11 +603,11 @@ def _hill_loop_for(gordon_at_end: bool):
 # batches (a 1-D history, a small mesh), so those run the serial build. fastmath "contract"
 # only lets a·b + c be fused into one FMA (one rounding); nothing is reassociated, so both builds
 # give bit-identical, run-to-run deterministic results (tested). numba compiles each on its
-# first call. Keys (gordon_at_end, parallel).
+# first call. Keys (gordon_at, parallel).
 _HILL_KERNELS = {
-    (at_end, parallel): njit(cache=True, parallel=parallel, error_model="numpy",
-                             fastmath={"contract"})(_hill_loop_for(at_end))
-    for at_end in (False, True) for parallel in (False, True)}
+    (at, parallel): njit(cache=True, parallel=parallel, error_model="numpy",
+                         fastmath={"contract"})(_hill_loop_for(at))
+    for at in GORDON_AT_SOLID for parallel in (False, True)}
 _PARALLEL_MIN_POINTS = 20_000
 
 
@@ -602,8 +633,8 @@ def force_velocity(x: np.ndarray, c: float) -> tuple[np.ndarray, np.ndarray]:
 # -- the vectorised update ----------------------------------------------------------------------
 @lru_cache(maxsize=64)
 def _packed_parameters(muscle: HillMuscle) -> tuple[np.ndarray, ...]:
-    """Per-type parameter arrays (M,), eccentric constants x_knee, κ (M,) and padded Gordon
-    tables (M, K) for the kernel."""
+    """Per-type parameter arrays (M,), eccentric constants x_knee, κ (M,), padded Gordon
+    tables (M, K) and the stretch of each table's first maximum (M,) for the kernel."""
     types = muscle.fibre_types
     width = max(len(ft.gordon.stretch) for ft in types)
     g_stretch = np.zeros((len(types), width))  # (M, K)
@@ -620,12 +651,13 @@ def _packed_parameters(muscle: HillMuscle) -> tuple[np.ndarray, ...]:
     params = [np.array([getattr(ft, f) for ft in types], dtype=np.float64)  # (M,) each
               for f in ("sigma0", "lambda_dot_m0", "c", "alpha", "beta")]
     eccentric = np.array([_eccentric_constants(ft.c) for ft in types])  # (M, 2)
+    g_rise = np.array([ft.gordon.stretch[int(np.argmax(ft.gordon.tension))] for ft in types])
     return (*params, eccentric[:, 0].copy(), eccentric[:, 1].copy(), g_stretch, g_tension,
-            g_slope, g_count)
+            g_slope, g_count, g_rise)
 
 
 def hill_update(muscle: HillMuscle, lam_prev, lam, dt, activation, sigma_s_prev,
-                fractions) -> HillUpdate:
+                fractions, lam_gordon=None) -> HillUpdate:
     """Advance N points × M fibre types over one step (eqs. 4–8, 12).
 
     lam_prev, lam  (N,) fibre stretch λ_p at t and t+Δt
@@ -633,6 +665,8 @@ def hill_update(muscle: HillMuscle, lam_prev, lam, dt, activation, sigma_s_prev,
     activation     (N,) (or scalar) α_a at t+Δt, in [0, 1]
     sigma_s_prev   (N, M) series stress per type at t, MPa (the state)
     fractions      (N, M) φ^i per point, ≥ 0, rows summing to 1 (eq. 11)
+    lam_gordon     (N,) λ_g of ``gordon_at: fascicle``, the mean ^tλ_p of each point's fascicle
+                   (default lam_prev: a fibre that is its own fascicle); unused by step_end
     Returns :class:`HillUpdate` (new state, stress_active = Σ φ^i σ_s^i, its consistent tangent;
     Gordon's curve at ``muscle.gordon_at``).
     Raises :class:`SolverError` for inconsistent input, :class:`ConvergenceError` if a solve
@@ -646,13 +680,18 @@ def hill_update(muscle: HillMuscle, lam_prev, lam, dt, activation, sigma_s_prev,
     activation = np.ascontiguousarray(np.broadcast_to(activation, (n_points,)),
                                       dtype=np.float64)  # (N,)
     _check_update_input(n_points, n_types, dt, lam_prev, lam, activation, sigma_prev, fractions)
+    lam_g = lam_prev
+    if lam_gordon is not None and muscle.gordon_at == "fascicle":
+        lam_g = np.ascontiguousarray(lam_gordon, dtype=np.float64)  # (N,)
+        if lam_g.shape != (n_points,) or not np.all(lam_g > 0):
+            raise SolverError(f"lam_gordon must be shaped ({n_points},) and > 0")
 
     sigma_s = np.empty((n_points, n_types))  # (N, M)
     stress_active = np.empty(n_points)  # (N,)
     tangent = np.empty(n_points)  # (N,)
     iterations = np.empty(n_points, dtype=np.int64)  # (N,)
-    kernel = _HILL_KERNELS[muscle.gordon_at == "step_end", n_points >= _PARALLEL_MIN_POINTS]
-    kernel(lam_prev, lam, float(dt), activation, sigma_prev, fractions,
+    kernel = _HILL_KERNELS[muscle.gordon_at, n_points >= _PARALLEL_MIN_POINTS]
+    kernel(lam_prev, lam, lam_g, float(dt), activation, sigma_prev, fractions,
            *_packed_parameters(muscle), sigma_s, stress_active, tangent, iterations)
     if n_points and iterations.min() < 0:
         bad = int(np.argmin(iterations))

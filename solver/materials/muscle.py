@@ -70,19 +70,21 @@ from the ``fraction`` of each entry of ``fibre_types``.
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
 
 from myomesh.configio import Section
 from myomesh.errors import ConfigError, SolverError
+from myomesh.solver.fascicle_stretch import STATE as FASCICLE_STATE, takes_fascicle
 from myomesh.solver.fiber_history import read_fibre_type as read_fibre_type_entry, read_gordon
 from myomesh.solver.materials.base import FROM_MESH, ErrorFactory, Material, Param, PointContext
 from myomesh.solver.materials.muscle_matrix import (add_fibre_stress, fibre_stretch,
                                                     matrix_response, reference_fibre)
 from myomesh.solver.materials.hill import (DEFAULT_GORDON, GORDON_AT, GORDON_AT_DEFAULT,
-                                           HillMuscle, hill_update, total_fibre_stress,
-                                           total_fibre_tangent)
+                                           GORDON_AT_SOLID, HillMuscle, hill_update,
+                                           total_fibre_stress, total_fibre_tangent)
 
 HILL_PARAMS = (
     Param("phi", "1", "active volume fraction phi (eq. 10)", minimum=0.0, maximum=1.0),
@@ -164,9 +166,14 @@ class HillMaterial(Material):
 
     def initial_state(self, n_points: int, n_types: int,
                       ctx: PointContext | None = None) -> dict[str, np.ndarray]:
-        """``sigma_s`` (P,M) zero series stress, ``lam_p`` (P,) = lam0 (F = I)."""
-        return {"sigma_s": np.zeros((n_points, len(self.type_names))),
-                "lam_p": self.lam0(ctx, n_points).copy()}
+        """``sigma_s`` (P,M) zero series stress, ``lam_p`` (P,) = lam0 (F = I); a solid with
+        ``gordon_at: fascicle`` also ``lam_fascicle`` (P,) = lam0 (the solver sets it to the
+        fascicle means)."""
+        state = {"sigma_s": np.zeros((n_points, len(self.type_names))),
+                 "lam_p": self.lam0(ctx, n_points).copy()}
+        if takes_fascicle(self):
+            state[FASCICLE_STATE] = state["lam_p"].copy()
+        return state
 
     def fractions(self, ctx: PointContext, n_points: int) -> np.ndarray:
         """Per-point fractions (P,M): the mesh's, else the defaults of ``fibre_types``."""
@@ -195,10 +202,14 @@ class HillMaterial(Material):
         return out
 
     def update(self, lam_p: np.ndarray, state: dict, ctx: PointContext):
-        """Hill update from the committed state to fibre stretch ``lam_p`` (P,)."""
+        """Hill update from the committed state to fibre stretch ``lam_p`` (P,); Gordon's
+        curve at the state's ``lam_fascicle`` where it has one (``gordon_at: fascicle``,
+        solver/fascicle_stretch.py), which the step keeps."""
+        lam_g = state.get(FASCICLE_STATE)
         up = hill_update(self.muscle, state["lam_p"], lam_p, ctx.dt, ctx.activation,
-                         state["sigma_s"], self.fractions(ctx, len(lam_p)))
-        return up, {"sigma_s": up.sigma_s, "lam_p": lam_p}
+                         state["sigma_s"], self.fractions(ctx, len(lam_p)), lam_gordon=lam_g)
+        new = {"sigma_s": up.sigma_s, "lam_p": lam_p}
+        return up, new if lam_g is None else new | {FASCICLE_STATE: lam_g}
 
 
 def passive_tension(lam_f: np.ndarray, prestretch, stress: float, shape: float,
@@ -237,7 +248,10 @@ class HillMuscleSolid(HillMaterial):
     name = "hill_muscle"
     kind = "solid"
     needs_fibre = True
-    params = HILL_PARAMS + (
+    params = tuple(p if p.name != "gordon_at" else replace(
+        p, choices=GORDON_AT_SOLID, doc=p.doc + ", or fascicle (the start-of-step stretch "
+        "smoothed along the fibres over fascicle_length_mm, g at most the point's own "
+        "ascending limb: solver/fascicle_stretch.py)") for p in HILL_PARAMS) + (
         Param("shear_modulus", "MPa", "shear modulus of the connective matrix across the "
               "fibres (twice it along them)", positive=True),
         Param("bulk_modulus", "MPa", "bulk modulus of the muscle (nearly incompressible: "
@@ -254,6 +268,9 @@ class HillMuscleSolid(HillMaterial):
               "dilatation: it holds the Gauss points' det F, which the mean-dilatation element "
               "leaves to the shear modulus alone (0: none; ignored by standard hexes)",
               default=0.0, minimum=0.0),
+        Param("fascicle_length_mm", "mm", "length l over which gordon_at: fascicle smooths "
+              "the sarcomere stretch along the fibres (solver/fascicle_stretch.py)",
+              default=100.0, positive=True),
         Param("fibre_fraction", "1", "volume fraction r of the element filled by fascicles "
               "(fibres with their connective tissue); the rest is matrix only: the fibre "
               "stress r (P + P_t)", default=1.0, minimum=0.0, maximum=1.0),
@@ -267,6 +284,7 @@ class HillMuscleSolid(HillMaterial):
                         values["passive_strain"])
         self.r = values["fibre_fraction"]
         self.volume_stabilisation = values["volume_stabilisation"]
+        self.fascicle_length = values["fascicle_length_mm"]
 
     def _fibre_stress(self, lam_f: np.ndarray, lam0: np.ndarray, stress_active: np.ndarray):
         """Nominal fibre stress ``r (P + P_t)`` (P,) MPa of the 1-D law with the passive
