@@ -19,9 +19,9 @@ Why: on the descending limb of Gordon's curve a local Hill law softens, and a co
 splits into a short phase and a long one, with a mesh-dependent share of each
 (docs/validation.md). Sarcomeres in series along a fascicle share one force; the paper's 1-D
 Hill fibre gives them one stretch. Explicit, as eq. (4)'s ^tσ0: λ_g is fixed within a step, so
-the point's tangent is unchanged. The kernel takes g(λ_g), but never more than the point's own
-ascending limb allows at its own ^tλ_p (solver/materials/hill.py), so that a point shorter than
-its neighbours still loses force.
+it adds nothing to the tangent. The kernel takes the descending limb of Gordon's curve at λ_g
+and its ascending limb at the point's own stretch (solver/materials/hill.py), so that a point
+shorter than its neighbours still loses force.
 
 :meth:`FascicleStretch.commit` sets ``lam_fascicle`` (E, 8) in those blocks' states from their
 ``lam_p``; the solver calls it on the initial states and on each converged increment.

@@ -70,7 +70,9 @@ followed by Uzawa passes (:func:`augmented_passes`): each ``fbar`` element's pre
 solved again from the same committed history, starting at its last solution (the
 ``extrapolate`` first iterate), until every element is within the tolerance; a pass that
 fails, or ``AL_PASSES`` passes without reaching it, fail the increment. The pressures are part
-of the committed state, so the next increment starts from them.
+of the committed state, so the next increment starts from them. A converged increment's states
+then pass through the step context's ``commit`` (the system's: the fibre-smoothed stretch of
+``gordon_at: fascicle``, solver/fascicle_stretch.py) before the next increment starts.
 
 An increment **fails** on: an inverted element (det F ≤ 0 at a Gauss point), a material that
 refuses an iterate (raises, e.g. a fibre stretch ≤ 0), a non-finite residual or correction,

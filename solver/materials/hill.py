@@ -18,12 +18,11 @@ Equations (numbers as in the paper)
      ^{t+Δt}λ_p); ``step_end`` takes λ_g = ^{t+Δt}λ_p (implicit Euler in g as well, the
      continuous model of NOTES.md, whose σ0 is g at the current stretch), and its tangent
      carries dg/dλ (below). A 3-D muscle may also take ``fascicle``:
-         g = min(g(λ_f), g(min(^{t+Δt}λ_p, λ_rise)))
+         g = g(min(^{t+Δt}λ_p, λ_rise)) g(max(λ_f, λ_rise)) / g(λ_rise)
      with λ_f the start-of-step stretch smoothed along the fibres (solver/fascicle_stretch.py)
-     and λ_rise the stretch of the curve's first maximum: the fascicle's place on the curve,
-     but never more than the point's own ascending limb allows (its dg/dλ in the tangent
-     where that is the smaller). Where λ_f = ^{t+Δt}λ_p (a uniform fibre held still) it is
-     g(λ_p).
+     and λ_rise the stretch of the curve's first maximum: the ascending limb at the point's
+     own stretch (implicit, its dg/dλ in the tangent as with step_end), the descending limb
+     at its fascicle's. Where λ_f = ^{t+Δt}λ_p (a uniform fibre held still) it is g(λ_p).
 (5)  Δλ_m0 = Δt λ̇_m0
 (6)  SE increment:  σ_s = (^tσ_s + β) exp(α Δλ_s) − β
 (7)  σ_m = σ_s with Δλ_m = a1 − k Δλ_s (k = 1, all stretches share one reference length):
@@ -249,9 +248,9 @@ class HillMuscle:
 
     ``gordon_at`` (one of :data:`GORDON_AT_SOLID`) is the stretch at which eq. (4)'s σ0 takes
     Gordon's curve: ``step_start`` (^tλ_p, the paper's), ``step_end`` (^{t+Δt}λ_p, with
-    dg/dλ in the tangent; module docstring) or, for a 3-D muscle, ``fascicle`` (the stretch
-    smoothed along the fibres that :func:`hill_update` is given, at most the point's own
-    ascending limb). The per-type fractions φ^i are per point and go
+    dg/dλ in the tangent; module docstring) or, for a 3-D muscle, ``fascicle`` (the ascending
+    limb at the point's stretch, the descending limb at the stretch smoothed along the fibres
+    that :func:`hill_update` is given). The per-type fractions φ^i are per point and go
     to :func:`hill_update`.
     """
 
@@ -517,21 +516,22 @@ def _gordon_tangent_term(sigma, tangent, g, dg, alpha, beta):
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _fascicle_gordon(lam, lam_g, rise, stretch, tension, slope, count):
-    """(g, dg/dλ) of ``gordon_at: fascicle``: g(λ_g) at the fibre-smoothed start-of-step
-    stretch, but at most the point's own ascending limb g(min(λ, λ_rise)) at its end-of-step
-    stretch λ, with that limb's slope where it is the smaller."""
+    """(g, dg/dλ) of ``gordon_at: fascicle``: the curve's ascending limb at the point's own
+    end-of-step stretch λ times its descending limb at the fibre-smoothed start-of-step
+    stretch λ_g, over the curve's maximum g(λ_rise) (module docstring)."""
     own, d_own = _gordon_scalar(min(lam, rise), stretch, tension, slope, count)
-    shared = _gordon_value(lam_g, stretch, tension, slope, count)
-    if shared < own:
-        return shared, 0.0
-    return own, d_own if lam < rise else 0.0
+    top = _gordon_value(rise, stretch, tension, slope, count)
+    if top <= 0.0:
+        return 0.0, 0.0
+    shared = _gordon_value(max(lam_g, rise), stretch, tension, slope, count) / top
+    return own * shared, (d_own * shared if lam < rise else 0.0)
 
 
 def _hill_loop_for(gordon_at: str):
     """The kernel's loop with Gordon's curve at ``gordon_at`` (:data:`GORDON_AT`): at the end
     of the step (g at λ, with its tangent term), at its start (g at lam_gordon = lam_prev), or
-    at the fascicle's stretch (g at lam_gordon, at most the point's own ascending limb at λ,
-    with that limb's tangent term). The choice is a constant of the compiled loop (numba freezes a closure's
+    at the fascicle's stretch (the ascending limb at λ, with its tangent term, times the
+    descending limb at lam_gordon). The choice is a constant of the compiled loop (numba freezes a closure's
     variables, and its cache keys on them), so the default loop carries no branch of the
     others."""
     gordon_at_end = gordon_at == "step_end"

@@ -249,9 +249,9 @@ class HillMuscleSolid(HillMaterial):
     kind = "solid"
     needs_fibre = True
     params = tuple(p if p.name != "gordon_at" else replace(
-        p, choices=GORDON_AT_SOLID, doc=p.doc + ", or fascicle (the start-of-step stretch "
-        "smoothed along the fibres over fascicle_length_mm, g at most the point's own "
-        "ascending limb: solver/fascicle_stretch.py)") for p in HILL_PARAMS) + (
+        p, choices=GORDON_AT_SOLID, doc=p.doc + ", or fascicle (the ascending limb at the "
+        "point's stretch, the descending limb at the start-of-step stretch smoothed along "
+        "the fibres over fascicle_length_mm: solver/fascicle_stretch.py)") for p in HILL_PARAMS) + (
         Param("shear_modulus", "MPa", "shear modulus of the connective matrix across the "
               "fibres (twice it along them)", positive=True),
         Param("bulk_modulus", "MPa", "bulk modulus of the muscle (nearly incompressible: "

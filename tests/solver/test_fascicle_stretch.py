@@ -15,7 +15,7 @@ from myomesh.errors import ConfigError
 from myomesh.solver.deck import model_from_section
 from myomesh.solver.elements.hex8 import Hex8Block
 from myomesh.solver.fascicle_stretch import FascicleStretch
-from myomesh.solver.materials.hill import hill_update
+from myomesh.solver.materials.hill import DEFAULT_GORDON, hill_update
 from myomesh.solver.materials.registry import make_material
 from myomesh.solver.results import read_frames
 from myomesh.solver.solve import solve
@@ -86,25 +86,34 @@ def _update(lam, lam_g, muscle=MUSCLE, lam_prev=None):
                        lam_gordon=np.broadcast_to(lam_g, lam.shape))
 
 
-def test_fascicle_gordon_is_the_smoothed_stretchs_below_the_points_own_ascending_limb():
-    # The CE's isometric target sigma0 alpha g: at a steady state (lam = lam_prev) the series
-    # stress stays where it is only if sigma_s = sigma0 g, so compare the kernels' updates.
+def _steady(muscle, lam: float) -> float:
+    """The series stress of a step at rest (lam = lam_prev) from the loaded state of
+    :func:`_update`, with Gordon's curve at the start of the step, at stretch ``lam``."""
+    return float(hill_update(muscle, np.array([lam]), np.array([lam]), 0.01, 1.0,
+                             np.full((1, 1), 0.2), np.ones((1, 1))).stress_active[0])
+
+
+def test_fascicle_gordon_is_the_own_ascending_limb_times_the_fascicles_descending_limb():
+    # At rest (lam = lam_prev) the update depends on g alone; compare it with step_start's at
+    # a stretch of the same g: g = g_asc(lam) g_desc(lam_g) on Gordon's curve (max 1).
     step_start = replace(MUSCLE, gordon_at="step_start")
-    for lam, lam_g, expect_at in [(1.35, 1.00, 1.00),    # long point, fascicle on the plateau
-                                  (1.00, 1.35, 1.35),    # the fascicle long: its g, lower
-                                  (0.70, 1.00, 0.70),    # short point: its own ascending limb
-                                  (0.70, 0.65, 0.65)]:   # the fascicle shorter still
-        got = _update(lam, lam_g).stress_active
-        ref = hill_update(step_start, np.array([expect_at]), np.array([expect_at]), 0.01, 1.0,
-                          np.full((1, 1), 0.2), np.ones((1, 1))).stress_active
-        # the same g, but Δλ_p = lam - lam_prev = 0 in both: the stresses agree to rounding
-        assert got == pytest.approx(ref, rel=1e-12), (lam, lam_g)
+    stretch, tension = DEFAULT_GORDON.stretch, DEFAULT_GORDON.tension
+    ascending = lambda g: float(np.interp(g, tension[:3], stretch[:3]))   # noqa: E731
+    cases = [(1.35, 1.00, 1.00),                  # long point, fascicle on the plateau
+             (1.00, 1.35, 1.35),                  # the fascicle long: its descending limb
+             (0.70, 1.00, 0.70),                  # short point: its own ascending limb
+             (0.70, 0.65, 0.70),                  # the fascicle shorter: still its own limb
+             (0.70, 1.35, ascending(DEFAULT_GORDON(np.array([0.70]))[0]
+                                    * DEFAULT_GORDON(np.array([1.35]))[0]))]
+    for lam, lam_g, same_as in cases:
+        got = float(_update(lam, lam_g).stress_active[0])
+        assert got == pytest.approx(_steady(step_start, same_as), rel=1e-12), (lam, lam_g)
 
 
 @pytest.mark.parametrize("lam, lam_g", [(0.72, 1.0), (0.9, 1.2), (1.3, 1.0)])
 def test_fascicle_gordon_tangent_matches_central_differences(lam, lam_g):
-    # Where the own ascending limb is the smaller (0.72, 0.9) the tangent carries its dg/dlam,
-    # elsewhere none: the step_end term of the module docstring. h = 1e-7 on a kinked curve
+    # On the ascending limb (0.72, 0.9) the tangent carries its dg/dlam times the fascicle's
+    # descending factor, on the plateau none: the step_end term of the module docstring. h = 1e-7 on a kinked curve
     # away from its breakpoints; the Hill solve stops at ~1e-13 relative.
     prev, h = lam - 0.004, 1e-7
     up = _update(lam, lam_g, lam_prev=prev)
