@@ -31,7 +31,6 @@ from __future__ import annotations
 
 import numpy as np
 from scipy.sparse import coo_matrix, diags
-from scipy.sparse.linalg import splu
 
 FASCICLE = "fascicle"
 STATE = "lam_fascicle"
@@ -49,6 +48,7 @@ class FascicleStretch:
     ``fascicle_length_mm`` ℓ."""
 
     def __init__(self, block_ids: list[int], blocks: list):
+        from scipy.sparse.linalg import splu   # only a model with such blocks loads it
         self.block_ids = block_ids
         cells = np.concatenate([b.cells for b in blocks])                  # (h, 8) node ids
         nodes, local = np.unique(cells, return_inverse=True)

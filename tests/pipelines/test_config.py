@@ -170,7 +170,9 @@ def test_experiment_keys_rerun_only_what_uses_them(tmp_path, text, stages):
     ("experiment:\n  muscle:\n    hill: [0.9]\n", "experiment.muscle.hill",
      "expected a mapping"),
     ("experiment:\n  muscle:\n    hill: {gordon_at: end}\n", "experiment.muscle.hill.gordon_at",
-     "must be one of step_start, step_end; found 'end'"),
+     "must be one of step_start, step_end, fascicle; found 'end'"),
+    ("experiment:\n  muscle: {kind: truss1d, hill: {gordon_at: fascicle}}\n",
+     "experiment.muscle.hill.gordon_at", "must be one of step_start, step_end; found 'fascicle'"),
     # the isometric experiment
     ("experiment:\n  name: isometric\n  hill: {phi: 3.5}\n", "experiment.hill.phi",
      "must be <= 1.0, found 3.5"),
@@ -243,7 +245,10 @@ def test_valid_hill_overrides_are_kept_verbatim(tmp_path):
                              "alpha": 2.0, "beta": 0.05, "fraction": 0.75}]}
     elbow = load_config(write(tmp_path, yaml.safe_dump({"experiment": {"muscle": {
         "hill": hill}}})))
-    assert elbow.experiment.config.muscle.hill == {"gordon_at": "step_end", **hill}
+    assert elbow.experiment.config.muscle.hill == {"gordon_at": "fascicle", **hill}
+    truss = load_config(write(tmp_path, yaml.safe_dump({"experiment": {"muscle": {
+        "kind": "truss1d"}}}), "truss.yaml"))
+    assert truss.experiment.config.muscle.hill == {"gordon_at": "step_end"}
     explicit = load_config(write(tmp_path, yaml.safe_dump({"experiment": {"muscle": {
         "hill": {"gordon_at": "step_start"}}}}), "explicit.yaml"))
     assert explicit.experiment.config.muscle.hill == {"gordon_at": "step_start"}

@@ -275,9 +275,10 @@ def test_hex3d_biceps_architecture_tendons_and_fibre_field(demo_run):
     wrap = next(b["wrap"] for b in deck["blocks"] if b["name"] == "biceps_tendon_distal")
     assert wrap == arm_info["distal_wrap"]
     assert wrap["radius"] == 11.6 and wrap["axis"] == arm_info["frame"]["axis"]
-    # the biceps' Hill law takes Gordon's curve at the end of each step (the elbow's default)
+    # the biceps' Hill law takes Gordon's descending limb along its fascicles (the elbow's
+    # default for the 3-D biceps)
     zones = [b["material"] for b in deck["blocks"] if b.get("activation")]
-    assert zones and all(deck["materials"][z]["gordon_at"] == "step_end" for z in zones)
+    assert zones and all(deck["materials"][z]["gordon_at"] == "fascicle" for z in zones)
     # the fusiform architecture: a fleshy part as long as the fibres, in zones holding the
     # smallest section's fibres (the elbow experiment's architecture.py); its tendinous ends are left out
     # and the tendon trusses hold the fleshy part's end faces

@@ -24,11 +24,18 @@ is the default) runs the paper's protocol. Literature values used as defaults (u
   tendon straight.
 - The Hill parameters (sigma0 per fibre type, lambda_m0 rate, SE constants, Gordon's curve) are
   the solver's fibre library (solver/materials/fibre_library.py, cited there), phi and E_E the
-  tissue defaults (myomesh/tissue.py); ``muscle.hill`` overrides them key by key. The elbow
-  takes Gordon's curve at the end of each step (``gordon_at: step_end``, :data:`GORDON_AT`):
-  at the protocol's 10 deg increments the paper's explicit ^tsigma0 lags the force-length
-  curve by 6 % of sigma0 on its limbs, the implicit one by 0.2 % (docs/fiber.md), and the
-  demo converges in fewer increments with it (docs/validation.md).
+  tissue defaults (myomesh/tissue.py); ``muscle.hill`` overrides them key by key. Gordon's
+  curve (:data:`GORDON_AT`, per muscle kind): the 3-D biceps takes ``gordon_at: fascicle``,
+  the curve's ascending limb at each point's own stretch at the end of the step and its
+  descending limb at the start-of-step stretch smoothed along the fibres
+  (solver/fascicle_stretch.py). With a point law (``step_end``) the fibres, imaged on the
+  descending limb, split as the activation rises into a short phase on the ascending limb and
+  a long one on the passive curve; with ``fascicle`` they stay together (at the demo's peak
+  20 % of the hexes on the plateau against 14 %, the peak within 2.8 deg from 8 to 4 mm
+  hexes against 5.4, no cut-back against 18; docs/validation.md, "Session 15"). The 1-D
+  truss, one fibre, takes the curve at the end of each step (``step_end``): at the protocol's
+  10 deg increments the paper's explicit ^tsigma0 lags the force-length curve by 6 % of
+  sigma0 on its limbs, the implicit one by 0.2 % (docs/fiber.md).
 - Specific tension of the biceps: the library's, no elbow-flexor value of its own. With the
   biceps' fibre types (elbow/meshing.py: 45 % type I on the demo mesh),
   phi sum fraction_i sigma0_i = 0.9 (0.45 x 0.25 + 0.55 x 0.31) = 0.255 MPa per PCSA, near
@@ -67,7 +74,7 @@ from myomesh.pipelines.experiments.elbow.operating_range import (FROM_EXTENSION,
 MAX_STEPS = 1000
 
 DISTAL_WRAP_RADIUS_MM = 11.6   # capitellar radius of curvature (module docstring)
-GORDON_AT = "step_end"         # the biceps' Gordon curve at the end of each step (module docstring)
+GORDON_AT = {"hex3d": "fascicle", "truss1d": "step_end"}   # the biceps' (module docstring)
 
 
 @dataclass(frozen=True)
@@ -91,7 +98,7 @@ class MuscleConfig:
     optimal_fibre_length_mm: float = 128.0
     optimal_angle_deg: float = 66.0
     fibre_length_at_extension_mm: float = 164.0
-    hill: dict = field(default_factory=lambda: {"gordon_at": GORDON_AT})
+    hill: dict = field(default_factory=lambda: {"gordon_at": GORDON_AT["hex3d"]})
     distal_wrap_radius_mm: float | None = DISTAL_WRAP_RADIUS_MM
     prestretch_source: str = FROM_OPTIMAL_ANGLE
 
@@ -186,7 +193,7 @@ def _muscle(m: Section) -> MuscleConfig:
         optimal_fibre_length_mm=m.number("optimal_fibre_length_mm", d.optimal_fibre_length_mm,
                                          positive=True),
         optimal_angle_deg=angle, fibre_length_at_extension_mm=extension,
-        hill={"gordon_at": GORDON_AT, **read_overrides(m, "hill", kind == "hex3d",
+        hill={"gordon_at": GORDON_AT[kind], **read_overrides(m, "hill", kind == "hex3d",
                                                         set_elsewhere)},
         distal_wrap_radius_mm=wrap, prestretch_source=source)
     low, high = PRESTRETCH_RANGE
@@ -254,7 +261,7 @@ TEMPLATE = f"""\
     prestretch: {FROM_OPTIMAL_ANGLE}  # | {FROM_EXTENSION} | {FROM_FIBRES} (docs/config.md)
     optimal_angle_deg: 66.0    # fibres optimal here; arm26 (Holzbaur 2005): 60-72 deg
     # fibre_length_at_extension_mm: 164.0  # instead, with prestretch: {FROM_EXTENSION}
-    hill: {{}}                   # overrides of the solver's Hill material (docs/fiber.md); gordon_at: {GORDON_AT} unless given
+    hill: {{}}                   # overrides of the solver's Hill material (docs/fiber.md); gordon_at: {GORDON_AT["hex3d"]} (hex3d), {GORDON_AT["truss1d"]} (truss1d) unless given
     distal_wrap_radius_mm: {DISTAL_WRAP_RADIUS_MM}  # distal tendon wraps over the capitellum (Sabo et al. 2011); null: straight
   joint:
     axis: null                 # [[x, y, z], [x, y, z]] elbow axis points; default: the landmarks
