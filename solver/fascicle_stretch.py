@@ -1,8 +1,8 @@
 """Gordon's stretch of the Hill hexes with ``gordon_at: fascicle``: smoothed along the fibres.
 
-Such a hex takes Gordon's curve, eq. (4)'s ^tσ0 = σ0 g(λ_g), at the start-of-step sarcomere
-stretch λ_p smoothed along the fibres over the length ℓ (mm, the material's
-``fascicle_length_mm``): the field λ_g of the screened Poisson problem along the fibres
+Such a hex takes the descending limb of Gordon's curve (eq. 4's σ0 g) at λ_g, the
+start-of-step sarcomere stretch λ_p smoothed along the fibres over the length ℓ (mm, the
+material's ``fascicle_length_mm``): the field of the screened Poisson problem along the fibres
 (the gradient regularisation of softening materials, Peerlings, de Borst, Brekelmans & de
 Vree 1996, Int J Numer Meth Eng 39:3391-3403, with a diffusivity along a0 alone)::
 
@@ -12,8 +12,10 @@ discretised on the hexes' nodes (Q1; the reference configuration, Gauss points o
 element) with a lumped mass: (M + K) λ_node = M λ_e, M the nodes' share V_e / 8 of each hex,
 K_ab = Σ_q W_q ℓ² (a0 · ∇N_a)(a0 · ∇N_b), λ_e the mean of ^tλ_p over hex e's Gauss points;
 each hex takes the mean of its 8 nodes. Along a fibre of length L it is a moving average over
-about ℓ (ℓ ≫ L: the fibre's mean); across fibres there is no smoothing. The hexes of all such
-blocks are one domain (a fusiform muscle's fibre-fraction zones are blocks of one muscle).
+about ℓ (ℓ ≫ L: the fibre's mean); across fibres nothing is smoothed beyond the one element
+that the projection to the nodes mixes. The hexes of all such blocks are one domain (a
+fusiform muscle's fibre-fraction zones are blocks of one muscle; muscles that share nodes
+share them here too).
 
 Why: on the descending limb of Gordon's curve a local Hill law softens, and a continuum there
 splits into a short phase and a long one, with a mesh-dependent share of each

@@ -18,11 +18,12 @@ Equations (numbers as in the paper)
      ^{t+Δt}λ_p); ``step_end`` takes λ_g = ^{t+Δt}λ_p (implicit Euler in g as well, the
      continuous model of NOTES.md, whose σ0 is g at the current stretch), and its tangent
      carries dg/dλ (below). A 3-D muscle may also take ``fascicle``:
-         g = g(min(^{t+Δt}λ_p, λ_rise)) g(max(λ_f, λ_rise)) / g(λ_rise)
-     with λ_f the start-of-step stretch smoothed along the fibres (solver/fascicle_stretch.py)
-     and λ_rise the stretch of the curve's first maximum: the ascending limb at the point's
-     own stretch (implicit, its dg/dλ in the tangent as with step_end), the descending limb
-     at its fascicle's. Where λ_f = ^{t+Δt}λ_p (a uniform fibre held still) it is g(λ_p).
+         g = g(min(^{t+Δt}λ_p, λ_rise)) g(max(λ_g, λ_rise)) / g(λ_rise)
+     with λ_g here the start-of-step stretch smoothed along the fibres
+     (solver/fascicle_stretch.py) and λ_rise the stretch of the curve's first maximum: the
+     ascending limb at the point's own stretch (implicit, its dg/dλ in the tangent as with
+     step_end), the descending limb at its fascicle's. Where λ_g = ^{t+Δt}λ_p (a uniform
+     fibre held still) it is g(λ_p).
 (5)  Δλ_m0 = Δt λ̇_m0
 (6)  SE increment:  σ_s = (^tσ_s + β) exp(α Δλ_s) − β
 (7)  σ_m = σ_s with Δλ_m = a1 − k Δλ_s (k = 1, all stretches share one reference length):
@@ -528,12 +529,12 @@ def _fascicle_gordon(lam, lam_g, rise, stretch, tension, slope, count):
 
 
 def _hill_loop_for(gordon_at: str):
-    """The kernel's loop with Gordon's curve at ``gordon_at`` (:data:`GORDON_AT`): at the end
-    of the step (g at λ, with its tangent term), at its start (g at lam_gordon = lam_prev), or
-    at the fascicle's stretch (the ascending limb at λ, with its tangent term, times the
-    descending limb at lam_gordon). The choice is a constant of the compiled loop (numba freezes a closure's
-    variables, and its cache keys on them), so the default loop carries no branch of the
-    others."""
+    """The kernel's loop with Gordon's curve at ``gordon_at`` (:data:`GORDON_AT_SOLID`): at
+    the end of the step (g at λ, with its tangent term), at its start (g at lam_gordon =
+    lam_prev), or at the fascicle's stretch (the ascending limb at λ, with its tangent term,
+    times the descending limb at lam_gordon). The choice is a constant of the compiled loop
+    (numba freezes a closure's variables, and its cache keys on them), so the default loop
+    carries no branch of the others."""
     gordon_at_end = gordon_at == "step_end"
     fascicle = gordon_at == "fascicle"
 
@@ -543,10 +544,11 @@ def _hill_loop_for(gordon_at: str):
         """Loop over point pairs (a, b) = (2k, 2k + 1) (parallel build: prange; an odd last
         point is paired with itself) and types m; fills the outputs in place.
 
-        Inputs (N,) lam_prev, lam, lam_gordon (λ_g at the start of the step), activation; (N, M) sigma_prev, fractions; (M,) parameters
-        and eccentric constants; (M, K) padded Gordon tables (stretch, tension, segment slope)
-        with (M,) counts and (M,) the stretch of each table's first maximum. Outputs (N, M) sigma_s; (N,) stress_active, dstress_active_dlam,
-        iterations (largest over the types, −1 on failure).
+        Inputs (N,) lam_prev, lam, lam_gordon (λ_g at the start of the step), activation;
+        (N, M) sigma_prev, fractions; (M,) parameters and eccentric constants; (M, K) padded
+        Gordon tables (stretch, tension, segment slope) with (M,) counts and (M,) the stretch
+        of each table's first maximum. Outputs (N, M) sigma_s; (N,) stress_active,
+        dstress_active_dlam, iterations (largest over the types, −1 on failure).
         """
         n_points, n_types = sigma_prev.shape
         for k in prange((n_points + 1) // 2):
@@ -665,8 +667,9 @@ def hill_update(muscle: HillMuscle, lam_prev, lam, dt, activation, sigma_s_prev,
     activation     (N,) (or scalar) α_a at t+Δt, in [0, 1]
     sigma_s_prev   (N, M) series stress per type at t, MPa (the state)
     fractions      (N, M) φ^i per point, ≥ 0, rows summing to 1 (eq. 11)
-    lam_gordon     (N,) λ_g of ``gordon_at: fascicle``, the mean ^tλ_p of each point's fascicle
-                   (default lam_prev: a fibre that is its own fascicle); unused by step_end
+    lam_gordon     (N,) λ_g of ``gordon_at: fascicle``, the start-of-step stretch smoothed
+                   along the fibres (solver/fascicle_stretch.py; default lam_prev); used only
+                   by fascicle
     Returns :class:`HillUpdate` (new state, stress_active = Σ φ^i σ_s^i, its consistent tangent;
     Gordon's curve at ``muscle.gordon_at``).
     Raises :class:`SolverError` for inconsistent input, :class:`ConvergenceError` if a solve

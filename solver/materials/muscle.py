@@ -63,7 +63,9 @@ volume term at each Gauss point (solver/elements/hex8.py).
 
 State per point: ``sigma_s`` (P, M) series stress per fibre type (MPa) and ``lam_p`` (P,) the
 sarcomere stretch (lam0 in the imaged posture, F = I), both at the start of the step;
-``evaluate`` returns their trial values.
+``evaluate`` returns their trial values. With ``gordon_at: fascicle`` also ``lam_fascicle``
+(P,), the start-of-step stretch smoothed along the fibres, which the solver sets after each
+converged increment (solver/fascicle_stretch.py) and the step keeps.
 Fibre-type fractions come per point from the mesh (``ctx.fractions``) or, without mesh data,
 from the ``fraction`` of each entry of ``fibre_types``.
 """

@@ -113,8 +113,9 @@ def test_fascicle_gordon_is_the_own_ascending_limb_times_the_fascicles_descendin
 @pytest.mark.parametrize("lam, lam_g", [(0.72, 1.0), (0.9, 1.2), (1.3, 1.0)])
 def test_fascicle_gordon_tangent_matches_central_differences(lam, lam_g):
     # On the ascending limb (0.72, 0.9) the tangent carries its dg/dlam times the fascicle's
-    # descending factor, on the plateau none: the step_end term of the module docstring. h = 1e-7 on a kinked curve
-    # away from its breakpoints; the Hill solve stops at ~1e-13 relative.
+    # descending factor (g(1.2) = 0.81 in the case at 0.9), on the plateau none: the step_end term
+    # of the module docstring. h = 1e-7 on a kinked curve away from its breakpoints; the Hill
+    # solve stops at ~1e-13 relative.
     prev, h = lam - 0.004, 1e-7
     up = _update(lam, lam_g, lam_prev=prev)
     plus = _update(lam + h, lam_g, lam_prev=prev).stress_active
