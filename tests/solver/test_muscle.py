@@ -218,6 +218,8 @@ def test_mesh_fractions_are_reordered_by_type_name_and_checked():
     ({"prestretch": -1.0}, "prestretch (1): must be > 0"),
     ({"fibre_fraction": 1.5}, "fibre_fraction (1): must be <= 1"),
     ({"volume_stabilisation": -0.1}, "volume_stabilisation (MPa): must be >= 0"),
+    ({"fascicle_length_mm": 0.0}, "fascicle_length_mm (mm): must be > 0"),
+    ({"gordon_at": "fibre"}, "gordon_at: expected one of step_start, step_end, fascicle"),
     ({"fibre_types": [{"name": "a", "library": "type_I", "fraction": 0.5}]}, "sum to 1"),
     ({"fibre_types": [{"name": "a", "library": "nope", "fraction": 1.0}]}, "library"),
     ({"fibre_types": [{"name": "a", "library": "type_I", "fraction": 1.0, "sigma0": -1}]},
