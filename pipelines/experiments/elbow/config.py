@@ -30,7 +30,7 @@ is the default) runs the paper's protocol. Literature values used as defaults (u
   descending limb at the start-of-step stretch smoothed along the fibres
   (solver/fascicle_stretch.py). With a point law (``step_end``) the fibres, imaged on the
   descending limb, split as the activation rises into a short phase on the ascending limb and
-  a long one on the passive curve; with ``fascicle`` they stay together (at the demo's peak
+  a long one on the passive curve; with ``fascicle`` the long phase is gone (at the demo's peak
   20 % of the hexes on the plateau against 14 %, the peak within 2.8 deg from 8 to 4 mm
   hexes against 5.4, no cut-back against 18; docs/validation.md, "Session 15"). The 1-D
   truss, one fibre, takes the curve at the end of each step (``step_end``): at the protocol's
