@@ -34,7 +34,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.sparse import coo_matrix, diags
 
-FASCICLE = "fascicle"
+from myomesh.solver.materials.hill import FASCICLE
+
 STATE = "lam_fascicle"
 
 

@@ -195,7 +195,8 @@ class GordonCurve:
 
 GORDON_AT = ("step_start", "step_end")  # where g is evaluated in eq. (4): ^tλ_p or ^{t+Δt}λ_p
 # a 3-D muscle's choices: also its stretch smoothed along the fibres (solver/fascicle_stretch.py)
-GORDON_AT_SOLID = GORDON_AT + ("fascicle",)
+FASCICLE = "fascicle"
+GORDON_AT_SOLID = GORDON_AT + (FASCICLE,)
 GORDON_AT_DEFAULT = "step_start"  # the paper's ^tσ0
 
 
@@ -516,14 +517,13 @@ def _gordon_tangent_term(sigma, tangent, g, dg, alpha, beta):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _fascicle_gordon(lam, lam_g, rise, stretch, tension, slope, count):
+def _fascicle_gordon(lam, lam_g, rise, top, stretch, tension, slope, count):
     """(g, dg/dλ) of ``gordon_at: fascicle``: the curve's ascending limb at the point's own
     end-of-step stretch λ times its descending limb at the fibre-smoothed start-of-step
-    stretch λ_g, over the curve's maximum g(λ_rise) (module docstring)."""
-    own, d_own = _gordon_scalar(min(lam, rise), stretch, tension, slope, count)
-    top = _gordon_value(rise, stretch, tension, slope, count)
+    stretch λ_g, over the curve's maximum ``top`` = g(λ_rise) (module docstring)."""
     if top <= 0.0:
         return 0.0, 0.0
+    own, d_own = _gordon_scalar(min(lam, rise), stretch, tension, slope, count)
     shared = _gordon_value(max(lam_g, rise), stretch, tension, slope, count) / top
     return own * shared, (d_own * shared if lam < rise else 0.0)
 
@@ -536,18 +536,19 @@ def _hill_loop_for(gordon_at: str):
     (numba freezes a closure's variables, and its cache keys on them), so the default loop
     carries no branch of the others."""
     gordon_at_end = gordon_at == "step_end"
-    fascicle = gordon_at == "fascicle"
+    fascicle = gordon_at == FASCICLE
 
     def _hill_loop(lam_prev, lam, lam_gordon, dt, activation, sigma_prev, fractions, sigma0,
                    lambda_dot_m0, c, alpha, beta, x_knee, kappa, g_stretch, g_tension, g_slope,
-                   g_count, g_rise, sigma_s, stress_active, dstress_active_dlam, iterations):
+                   g_count, g_rise, g_top, sigma_s, stress_active, dstress_active_dlam,
+                   iterations):
         """Loop over point pairs (a, b) = (2k, 2k + 1) (parallel build: prange; an odd last
         point is paired with itself) and types m; fills the outputs in place.
 
         Inputs (N,) lam_prev, lam, lam_gordon (λ_g at the start of the step), activation;
         (N, M) sigma_prev, fractions; (M,) parameters and eccentric constants; (M, K) padded
-        Gordon tables (stretch, tension, segment slope) with (M,) counts and (M,) the stretch
-        of each table's first maximum. Outputs (N, M) sigma_s; (N,) stress_active,
+        Gordon tables (stretch, tension, segment slope) with (M,) counts, (M,) the stretch
+        of each table's first maximum and (M,) that maximum. Outputs (N, M) sigma_s; (N,) stress_active,
         dstress_active_dlam, iterations (largest over the types, −1 on failure).
         """
         n_points, n_types = sigma_prev.shape
@@ -567,10 +568,12 @@ def _hill_loop_for(gordon_at: str):
                     g_b, dg_b = _gordon_scalar(lam_g_b, g_stretch[m], g_tension[m],
                                                g_slope[m], g_count[m])
                 elif fascicle:
-                    g_a, dg_a = _fascicle_gordon(lam[a], lam_g_a, g_rise[m], g_stretch[m],
-                                                 g_tension[m], g_slope[m], g_count[m])
-                    g_b, dg_b = _fascicle_gordon(lam[b], lam_g_b, g_rise[m], g_stretch[m],
-                                                 g_tension[m], g_slope[m], g_count[m])
+                    g_a, dg_a = _fascicle_gordon(lam[a], lam_g_a, g_rise[m], g_top[m],
+                                                 g_stretch[m], g_tension[m], g_slope[m],
+                                                 g_count[m])
+                    g_b, dg_b = _fascicle_gordon(lam[b], lam_g_b, g_rise[m], g_top[m],
+                                                 g_stretch[m], g_tension[m], g_slope[m],
+                                                 g_count[m])
                 else:
                     g_a = _gordon_value(lam_g_a, g_stretch[m], g_tension[m], g_slope[m],
                                         g_count[m])
@@ -636,7 +639,8 @@ def force_velocity(x: np.ndarray, c: float) -> tuple[np.ndarray, np.ndarray]:
 @lru_cache(maxsize=64)
 def _packed_parameters(muscle: HillMuscle) -> tuple[np.ndarray, ...]:
     """Per-type parameter arrays (M,), eccentric constants x_knee, κ (M,), padded Gordon
-    tables (M, K) and the stretch of each table's first maximum (M,) for the kernel."""
+    tables (M, K), the stretch of each table's first maximum (M,) and that maximum (M,) for
+    the kernel."""
     types = muscle.fibre_types
     width = max(len(ft.gordon.stretch) for ft in types)
     g_stretch = np.zeros((len(types), width))  # (M, K)
@@ -653,9 +657,11 @@ def _packed_parameters(muscle: HillMuscle) -> tuple[np.ndarray, ...]:
     params = [np.array([getattr(ft, f) for ft in types], dtype=np.float64)  # (M,) each
               for f in ("sigma0", "lambda_dot_m0", "c", "alpha", "beta")]
     eccentric = np.array([_eccentric_constants(ft.c) for ft in types])  # (M, 2)
-    g_rise = np.array([ft.gordon.stretch[int(np.argmax(ft.gordon.tension))] for ft in types])
+    peak = [int(np.argmax(ft.gordon.tension)) for ft in types]
+    g_rise = np.array([ft.gordon.stretch[k] for ft, k in zip(types, peak)])  # (M,)
+    g_top = np.array([ft.gordon.tension[k] for ft, k in zip(types, peak)])   # (M,)
     return (*params, eccentric[:, 0].copy(), eccentric[:, 1].copy(), g_stretch, g_tension,
-            g_slope, g_count, g_rise)
+            g_slope, g_count, g_rise, g_top)
 
 
 def hill_update(muscle: HillMuscle, lam_prev, lam, dt, activation, sigma_s_prev,
@@ -684,7 +690,7 @@ def hill_update(muscle: HillMuscle, lam_prev, lam, dt, activation, sigma_s_prev,
                                       dtype=np.float64)  # (N,)
     _check_update_input(n_points, n_types, dt, lam_prev, lam, activation, sigma_prev, fractions)
     lam_g = lam_prev
-    if lam_gordon is not None and muscle.gordon_at == "fascicle":
+    if lam_gordon is not None and muscle.gordon_at == FASCICLE:
         lam_g = np.ascontiguousarray(lam_gordon, dtype=np.float64)  # (N,)
         if lam_g.shape != (n_points,) or not np.all(lam_g > 0):
             raise SolverError(f"lam_gordon must be shaped ({n_points},) and > 0")
